@@ -268,6 +268,7 @@ class SecondOrderSystem:
         for a in (self._M, self._C, self._K, self._B):
             a.setflags(write=False)
         self._eig: Eigen | None = None
+        self._zoh_cache: dict[float, ZOHModel] = {}
 
     # ------------------------------------------------------------------ basics
     @property
@@ -507,6 +508,9 @@ class SecondOrderSystem:
         """
         if not np.isfinite(Ts) or Ts <= 0:
             raise ModelError(f"Ts must be a positive finite sample time, got {Ts}")
+        cached = self._zoh_cache.get(float(Ts))
+        if cached is not None:
+            return cached
         A, Bs = self.first_order()
         N = A.shape[0]
         aug = np.zeros((N + self.m, N + self.m))
@@ -515,7 +519,37 @@ class SecondOrderSystem:
         E = sla.expm(aug * Ts)
         Ad = E[:N, :N]
         Bd = E[:N, N:]
-        return ZOHModel(Ad=Ad, Bd=Bd, Bd_pinv=np.linalg.pinv(Bd), Ts=float(Ts))
+        for a in (Ad, Bd):
+            a.setflags(write=False)
+        model = ZOHModel(Ad=Ad, Bd=Bd, Bd_pinv=np.linalg.pinv(Bd), Ts=float(Ts))
+        self._zoh_cache[float(Ts)] = model
+        return model
+
+    def sampled_receptance_input(
+        self, z: complex | np.ndarray, Ts: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """ZOH receptances ``H(z) B`` and ``H_d(z) B`` at sample time ``Ts`` (eqs. 2.52, 2.60).
+
+        ``H(z) = (z-1)/z Z{H(s)/s}`` maps a held input to the sampled displacement
+        and ``H_d(z) = (z-1)/z Z{H(s)}`` to the sampled velocity; together they are
+        ``(z I - Ad)^-1 Bd`` of the ZOH model of ``xi = [x; x']``.
+
+        Returns
+        -------
+        HzB, HdzB : ndarray, shape ``z.shape + (n, m)`` each
+        """
+        zoh = self.zoh(Ts)
+        z_arr = np.asarray(z, dtype=complex)
+        N = 2 * self.n
+        Z = z_arr[..., None, None] * np.eye(N) - zoh.Ad
+        rhs = np.broadcast_to(zoh.Bd.astype(complex), Z.shape[:-1] + (self.m,))
+        try:
+            P = np.linalg.solve(Z, rhs)
+        except np.linalg.LinAlgError:
+            raise ModelError(
+                "H(z) is singular: z is a pole of the sampled system; evaluate elsewhere"
+            ) from None
+        return P[..., : self.n, :], P[..., self.n :, :]
 
     def to_control(self) -> Any:
         """python-control ``StateSpace`` of ``xi' = A xi + Bs u``, output ``xi = [x; x']``."""

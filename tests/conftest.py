@@ -1,0 +1,44 @@
+"""Shared fixtures: the dissertation's test-case systems (§4.2)."""
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+
+from receptance.system import SecondOrderSystem  # noqa: E402
+
+CASE1 = dict(
+    M=np.eye(2),
+    C=np.array([[1.0, -1.0], [-1.0, 1.0]]),
+    K=np.array([[3.0, -2.0], [-2.0, 3.0]]),
+)
+CASE3_M = np.array([[0.00474, 0.0002767], [0.0002767, 0.000168]])
+CASE3_M_PRINTED = np.array([[0.047, 0.0002767], [0.0002767, 0.000168]])
+CASE3_C = np.array([[0.012, 0.0004], [0.0004, 0.0003]])
+CASE3_K = np.array([[0.4624, -0.1772], [-0.1772, 0.1932]])
+CASE4 = dict(
+    M=np.array([[17.6, 1.28, 2.89], [1.28, 0.824, 0.413], [2.89, 0.413, 0.725]]),
+    C=np.array([[7.66, 2.45, 2.1], [0.23, 1.04, 0.223], [0.60, 0.756, 0.658]]),
+    K=np.array([[121.0, 18.9, 15.9], [0.0, 2.7, 0.145], [11.9, 3.64, 15.5]]),
+)
+
+
+@pytest.fixture
+def sys1() -> SecondOrderSystem:
+    return SecondOrderSystem(B=[[1.0], [0.0]], **CASE1)
+
+
+@pytest.fixture
+def sys2() -> SecondOrderSystem:
+    return SecondOrderSystem(B=[[1.0, 1.0], [2.0, 0.0]], **CASE1)
+
+
+@pytest.fixture
+def sys3() -> SecondOrderSystem:
+    return SecondOrderSystem(CASE3_M, CASE3_C, CASE3_K, [[1.0], [0.0]])
+
+
+@pytest.fixture
+def sys4() -> SecondOrderSystem:
+    return SecondOrderSystem(B=[[1.0], [0.0], [0.0]], **CASE4)
