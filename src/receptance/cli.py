@@ -1,0 +1,167 @@
+"""Command-line interface: ``receptance cases | show | design ...``.
+
+Errors in user input print one line on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from receptance.errors import ReceptanceError
+
+app = typer.Typer(
+    name="receptance",
+    help="Receptance-based vibration control with input delay and dead-zone compensation.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        help="Override a case key, e.g. --set plant.delay=2.5 (repeatable; TOML values).",
+    ),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+CaseArg = Annotated[str, typer.Argument(help="Built-in case name (see 'cases') or a TOML path.")]
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _guard(fn: Callable[[], Any]) -> Any:
+    try:
+        return fn()
+    except ReceptanceError as exc:
+        _fail(str(exc))
+
+
+def _fmt_c(z: complex) -> str:
+    z = complex(z)
+    if abs(z.imag) < 1e-12 * max(1.0, abs(z)):
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.6g}j"
+
+
+def _matrix_str(a: np.ndarray) -> str:
+    return "\n".join("[" + "  ".join(f"{v: .6g}" for v in row) + "]" for row in np.atleast_2d(a))
+
+
+@app.command()
+def cases() -> None:
+    """List the built-in cases."""
+    from receptance.cases import builtin_names, load_case
+
+    for name in builtin_names():
+        typer.echo(f"{name:8s} {load_case(name).description}")
+
+
+@app.command()
+def show(case: CaseArg, set_: SetOption = None) -> None:
+    """Print a case's TOML (a starting point for your own case file)."""
+    from receptance.cases import builtin_names, builtin_text, load_case
+
+    def run() -> None:
+        loaded = load_case(case, set_ or [])
+        if case in builtin_names() and not set_:
+            typer.echo(builtin_text(case), nl=False)
+        else:
+            typer.echo(_to_toml(loaded.raw), nl=False)
+
+    _guard(run)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def _to_toml(raw: dict[str, Any], prefix: str = "") -> str:
+    lines = [f"{k} = {_toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
+    text = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in raw.items():
+        if isinstance(v, dict):
+            name = f"{prefix}.{k}" if prefix else k
+            text += f"\n[{name}]\n" + _to_toml(v, name)
+    return text
+
+
+@app.command()
+def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> None:
+    """Design the feedback gains F, G of a case and check them."""
+    from receptance.cases import load_case
+    from receptance.study import design_case
+
+    result = _guard(lambda: design_case(load_case(case, set_ or [])))
+    if json_:
+        typer.echo(json.dumps(result.to_dict()))
+        return
+    d = result.design
+    con = Console()
+    con.print(f"[bold]{case}[/bold]: {d.method} design, {d.domain}"
+              + (f" (Ts = {d.Ts} s)" if d.Ts else "")
+              + (f", delay-aware (tau = {d.delay} s)" if d.delay else ""))
+    con.print("F =\n" + _matrix_str(d.F))
+    con.print("G =\n" + _matrix_str(d.G))
+    con.print(f"condition number {d.condition_number:.3g}, solve residual {d.solve_residual:.2g}")
+    table = Table(title="poles")
+    table.add_column("open loop")
+    table.add_column("closed loop (no delay)")
+    if result.discrete_closed_loop_poles is not None:
+        table.add_column("sampled closed loop, log(z)/Ts")
+    ol, cl = result.open_loop_poles, result.closed_loop_poles
+    dz = result.discrete_closed_loop_poles
+    for k in range(ol.size):
+        row = [_fmt_c(ol[k]), _fmt_c(cl[k])]
+        if dz is not None:
+            row.append(_fmt_c(np.log(complex(dz[k])) / d.Ts))
+        table.add_row(*row)
+    con.print(table)
+    if result.delayed_roots:
+        rt = Table(title="rightmost roots of the delayed loop without predictor")
+        rt.add_column("root")
+        rt.add_column("residual")
+        for r in result.delayed_roots:
+            rt.add_row(_fmt_c(r.s), f"{r.residual:.1e}")
+        con.print(rt)
+        worst = max(r.s.real for r in result.delayed_roots)
+        verdict = "UNSTABLE" if worst > 0 else "stable"
+        con.print(f"without a predictor the delayed loop is {verdict} (max Re = {worst:.4g})")
+    for key, value in result.extras.items():
+        con.print(f"{key}: {json.dumps(value)}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: no tracebacks, exit 2 on bad input."""
+    try:
+        app(args=argv, prog_name="receptance")
+    except ReceptanceError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # last resort: no traceback at the CLI
+        typer.echo(f"internal error: {type(exc).__name__}: {exc} (please report)", err=True)
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

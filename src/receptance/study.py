@@ -1,0 +1,144 @@
+"""Run the parts of a case: its design (this module grows into the full study runner).
+
+Floor 4: turns a :class:`~receptance.cases.Case` into designs, controllers and runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from receptance.assign import (
+    DelayedRoot,
+    Design,
+    closed_loop_poles,
+    delayed_loop_roots,
+    full_assignment,
+    partial_assignment,
+    sampled_closed_loop_poles,
+)
+from receptance.cases import Case
+from receptance.errors import CaseFileError, DesignError
+from receptance.system import SecondOrderSystem
+
+__all__ = ["CaseDesign", "design_case", "design_gains"]
+
+
+def _pairs(values: np.ndarray) -> list[list[float]]:
+    return [[float(np.real(v)), float(np.imag(v))] for v in np.asarray(values).ravel()]
+
+
+def design_gains(case: Case, system: SecondOrderSystem | None = None) -> Design:
+    """The feedback gains ``F``, ``G`` that ``case`` asks for.
+
+    Parameters
+    ----------
+    case : Case
+    system : SecondOrderSystem, optional
+        Receptance model to design from (default: the case's nominal plant).
+    """
+    sys_ = case.system if system is None else system
+    d = case["design"]
+    delay = case.delay if d["delay_aware"] else 0.0
+    method = d["method"]
+    if method == "given":
+        F = np.asarray(d["F"], dtype=float)
+        G = np.asarray(d["G"], dtype=float)
+        return Design(
+            F=F,
+            G=G,
+            method="given",
+            domain=d["domain"],
+            targets=np.zeros(0, dtype=complex),
+            moved=np.zeros(0, dtype=complex),
+            kept=np.zeros(0, dtype=complex),
+            delay=0.0,
+            Ts=d["Ts"] if d["domain"] == "sampled" else None,
+        )
+    if method == "full":
+        if d["domain"] == "sampled":
+            raise CaseFileError(
+                "design.method = 'full' is continuous-time only; use domain = 'continuous' "
+                "or a partial sampled design"
+            )
+        return full_assignment(sys_, d["poles"], alpha=d["alpha"], delay=delay)
+    return partial_assignment(
+        sys_,
+        d["move"],
+        d["to"],
+        alpha=d["alpha"],
+        delay=delay,
+        domain=d["domain"],
+        Ts=d["Ts"],
+    )
+
+
+@dataclass(frozen=True)
+class CaseDesign:
+    """A case's design with the poles that check it.
+
+    Attributes
+    ----------
+    design : Design
+    open_loop_poles : ndarray
+    closed_loop_poles : ndarray
+        Delay-free continuous closed loop ``M s^2 + (C - BF)s + K - BG``.
+    discrete_closed_loop_poles : ndarray or None
+        For a sampled design, the z-plane poles of ``Ad + Bd [G F]``.
+    delayed_roots : list of DelayedRoot
+        Rightmost roots of the delayed loop *without* predictor (delay > 0).
+    extras : dict
+        Further JSON-ready entries (e.g. the predictor filter).
+    """
+
+    design: Design
+    open_loop_poles: np.ndarray
+    closed_loop_poles: np.ndarray
+    discrete_closed_loop_poles: np.ndarray | None
+    delayed_roots: list[DelayedRoot]
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict; complex numbers as ``[re, im]``."""
+        out = self.design.to_dict()
+        out["open_loop_poles"] = _pairs(self.open_loop_poles)
+        out["closed_loop_poles"] = _pairs(self.closed_loop_poles)
+        if self.discrete_closed_loop_poles is not None:
+            out["discrete_closed_loop_poles"] = _pairs(self.discrete_closed_loop_poles)
+        if self.delayed_roots:
+            out["delayed_rightmost_roots"] = _pairs(np.array([r.s for r in self.delayed_roots]))
+            out["delayed_root_residuals"] = [r.residual for r in self.delayed_roots]
+        out.update(self.extras)
+        return out
+
+
+def design_case(case: Case, *, roots: int = 6) -> CaseDesign:
+    """Design the gains of ``case`` and check them (poles, delayed-loop roots).
+
+    Parameters
+    ----------
+    case : Case
+    roots : int
+        How many rightmost delayed-loop roots to report.
+    """
+    system = case.system
+    design = design_gains(case, system)
+    cl = closed_loop_poles(system, design.F, design.G)
+    dcl = None
+    if design.domain == "sampled" and design.Ts is not None:
+        dcl = sampled_closed_loop_poles(system, design.F, design.G, design.Ts)
+    delayed: list[DelayedRoot] = []
+    if case.delay > 0:
+        try:
+            delayed = delayed_loop_roots(system, design.F, design.G, case.delay, count=roots)
+        except DesignError:
+            delayed = []
+    return CaseDesign(
+        design=design,
+        open_loop_poles=system.poles,
+        closed_loop_poles=cl,
+        discrete_closed_loop_poles=dcl,
+        delayed_roots=delayed,
+    )

@@ -1,0 +1,97 @@
+"""The command line: output, JSON contract, one-line errors with exit status 2."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from receptance.cli import main
+
+
+def run_cli(capsys, *args):
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+def run_ok(capsys, *args):
+    try:
+        main(list(args))
+    except SystemExit as exc:  # typer exits 0 at the end of a command
+        assert exc.code in (0, None), capsys.readouterr().err
+    return capsys.readouterr().out
+
+
+def test_cases_lists_builtins(capsys):
+    out = run_ok(capsys, "cases")
+    for name in ("case1", "case2", "case3", "case4"):
+        assert name in out
+
+
+def test_show_prints_loadable_toml(capsys, tmp_path):
+    out = run_ok(capsys, "show", "case2")
+    p = tmp_path / "c.toml"
+    p.write_text(out)
+    out2 = run_ok(capsys, "design", str(p), "--json")
+    assert json.loads(out2)["F"][0][0] == pytest.approx(-0.5714, abs=5e-5)
+    # with an override the printed TOML carries it
+    out3 = run_ok(capsys, "show", "case1", "--set", "plant.delay=2.5")
+    assert "delay = 2.5" in out3
+
+
+def test_design_json_case1(capsys):
+    data = json.loads(run_ok(capsys, "design", "case1", "--json"))
+    np.testing.assert_allclose(data["F"], [[-2, -2]], atol=1e-10)
+    np.testing.assert_allclose(data["G"], [[-1, -1]], atol=1e-10)
+    ol = np.array([complex(*p) for p in data["open_loop_poles"]])
+    assert np.min(np.abs(ol - 1j)) < 1e-12
+    roots = np.array([complex(*p) for p in data["delayed_rightmost_roots"]])
+    assert roots.real.max() > 0.2
+    assert data["condition_number"] > 1
+
+
+def test_design_json_case4_has_discrete_poles(capsys):
+    data = json.loads(run_ok(capsys, "design", "case4", "--json"))
+    np.testing.assert_allclose(data["F"][0][0], -40.0245, atol=5e-5)
+    z = np.array([complex(*p) for p in data["discrete_closed_loop_poles"]])
+    assert np.all(np.abs(z) < 1)
+
+
+def test_design_human_output(capsys):
+    out = run_ok(capsys, "design", "case1", "--set", "design.delay_aware=true")
+    assert "F =" in out and "-0.0102" in out
+    assert "stable" in out
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (("design", "nope"), "neither a built-in"),
+        (("design", "case1", "--set", "plant.delay=abc"), "plant.delay"),
+        (("design", "case1", "--set", 'design.to=["0+1j"]'), "open-loop pole"),
+        (("design", "case1", "--set", "plant.B=[[0.0],[0.0]]"), "no actuator"),
+        (("show", "case1", "--set", "plant.wrong=1"), "unknown key"),
+    ],
+)
+def test_errors_are_one_line_exit_2(capsys, args, match):
+    code, out, err = run_cli(capsys, *args)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert match in lines[0]
+    assert "Traceback" not in err
+
+
+def test_console_script_no_traceback():
+    proc = subprocess.run(
+        [sys.executable, "-m", "receptance.cli", "design", "case1", "--set", "plant.M=[[1]]"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("error: ")
