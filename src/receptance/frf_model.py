@@ -99,9 +99,7 @@ def _basis(omega: np.ndarray, poles: np.ndarray, lower: bool, upper: bool) -> np
     return np.hstack(cols)
 
 
-def _solve_residues(
-    Phi: np.ndarray, H: np.ndarray, W: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def _solve_residues(Phi: np.ndarray, H: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Real coefficients (n, m, P) of every channel, and the weighted error (N, n, m).
 
     Each channel ``h`` solves ``min ||w (Phi c - h)||`` over real ``c`` through its

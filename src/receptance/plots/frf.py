@@ -143,10 +143,14 @@ def plot_stabilisation(
             data.omega / scale, np.sum(np.abs(data.H), axis=(1, 2)), color="k", lw=0.8, alpha=0.6
         )
         ax2.set_ylabel("sum of |H_ij|")
-    ax.legend(loc="upper left", fontsize="small")
-    ax.set_title(
-        "stabilisation diagram; modes: stable in "
-        f">= {diagram.settings.get('persistence', 0):.0%} of the orders after they appear"
+    ax.legend(
+        loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize="small", frameon=False
+    )
+    persist = diagram.settings.get("persistence", 0)
+    fig.suptitle(
+        f"stabilisation diagram: a mode is stable in >= {persist:.0%} of the orders "
+        "after it appears",
+        fontsize="medium",
     )
     return fig
 
