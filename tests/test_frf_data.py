@@ -13,6 +13,7 @@ from receptance.errors import DataError
 from receptance.frf import (
     FRFData,
     identify,
+    read_frf,
     read_frf_csv,
     read_frf_uff,
     synthetic_frf,
@@ -361,3 +362,17 @@ def test_uff_missing_channel(tmp_path: Path):
     pyuff.UFF(str(path)).write_sets(sets, mode="add")
     with pytest.raises(DataError, match="missing channel"):
         read_frf_uff(path)
+
+
+def test_read_frf_dispatches_on_suffix(tmp_path: Path):
+    data = synthetic_frf(case3(), 0.5, 8.0, 0.5)
+    write_frf_csv(data, tmp_path / "a.csv")
+    np.testing.assert_allclose(read_frf(tmp_path / "a.csv").H, data.H, rtol=1e-12)
+    with pytest.raises(DataError, match="suffix"):
+        read_frf(tmp_path / "a.dat")
+    if HAVE_PYUFF:
+        write_frf_uff(data, tmp_path / "a.unv")
+        np.testing.assert_allclose(read_frf(tmp_path / "a.unv").H, data.H, rtol=1e-12)
+    else:
+        with pytest.raises(DataError, match="pip install pyuff"):
+            read_frf(tmp_path / "a.unv")

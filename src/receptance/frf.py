@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -63,6 +64,7 @@ __all__ = [
     "lscf_poles",
     "match_poles",
     "noise_study",
+    "read_frf",
     "read_frf_csv",
     "read_frf_uff",
     "refine_poles",
@@ -74,6 +76,36 @@ __all__ = [
 ]
 
 Design = Callable[[ModalModel, list[complex], list[complex]], Any]
+
+_CSV_SUFFIXES = (".csv", ".txt")
+_UFF_SUFFIXES = (".uff", ".unv", ".uf")
+
+
+def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
+    """Read an FRF file, CSV or UFF 58 by its suffix (what a case file's ``frf`` names).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.csv``/``.txt`` go to :func:`read_frf_csv`, ``.uff``/``.unv``/``.uf`` to
+        :func:`read_frf_uff`.
+    **kwargs
+        Passed to the reader (``quantity``, ``B``, and for CSV ``freq_unit``,
+        ``phase_unit``).
+
+    Returns
+    -------
+    FRFData
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix in _CSV_SUFFIXES:
+        return read_frf_csv(path, **kwargs)
+    if suffix in _UFF_SUFFIXES:
+        return read_frf_uff(path, **kwargs)
+    raise DataError(
+        f"cannot tell the format of {str(path)!r} from its suffix; use "
+        f"{', '.join(_CSV_SUFFIXES)} for CSV or {', '.join(_UFF_SUFFIXES)} for UFF 58"
+    )
 
 
 def match_poles(found: Any, reference: Any) -> np.ndarray:
