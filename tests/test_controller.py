@@ -79,3 +79,23 @@ def test_controller_errors(sys1):
     est = UIOEstimator.from_system(sys1, 0.2, 0.05, [0.15], [0.15], [1.4], [1.4])
     with pytest.raises(DesignError, match="Ts"):
         Controller(np.zeros((1, 2)), np.zeros((1, 2)), 0.1, estimator=est)
+
+
+def test_compiled_steps_give_the_same_numbers():
+    """The compiled feedback/inverse/UIO path reproduces the numpy path (Test case III)."""
+    from receptance.build import build_controller, build_plant
+    from receptance.cases import load_case
+    from receptance.simulate import simulate
+
+    case = load_case("case3")
+    s = case["simulation"]
+    runs = []
+    for compiled in (False, True):
+        ctl = build_controller(case, compiled=compiled)
+        runs.append(simulate(build_plant(case), ctl, t_final=1.5, h=s["step"], x0=s["x0"],
+                             xdot0=s["xdot0"]))
+    a, b = runs
+    assert np.max(np.abs(a.x - b.x)) <= 1e-12
+    assert np.max(np.abs(a.right - b.right)) <= 1e-12
+    assert np.max(np.abs(a.left - b.left)) <= 1e-12
+    assert np.max(np.abs(a.omega - b.omega)) <= 1e-12

@@ -149,3 +149,19 @@ def test_true_delay_with_alpha_tau_is_rounded(sys1):
     plant = TruePlant(sys1, 0.5, alpha_tau=0.013)  # 0.5065 s -> 51 steps of 0.01
     r = simulate(plant, _pd(sys1), t_final=0.5, h=0.01, x0=[0, 0], xdot0=[0, 0])
     assert r.delay_steps[0] == 51
+
+
+def test_save_run_writes_arrays_metrics_and_figures(tmp_path):
+    import json
+
+    from receptance.plots.simulation import FIGURES, save_run
+
+    r = simulate_case(load_case("case4"), t_final=5.0)
+    files = save_run(r, tmp_path / "out")
+    names = {p.name for p in files}
+    assert {"run.npz", "metrics.json"} | {f"{f}.png" for f in FIGURES} == names
+    data = np.load(tmp_path / "out" / "run.npz")
+    np.testing.assert_array_equal(data["x"], r.x)
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert set(m) >= {"final_estimates", "estimate_errors", "time_to_2pct", "max_abs_x_last10",
+                      "rms_x_last10", "diverged", "diverged_at"}

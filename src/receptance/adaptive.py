@@ -40,6 +40,57 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------- helpers
+def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign):
+    """One UIO observation (numpy); updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place."""
+    w = xi @ PinvT
+    w -= xi_prev @ PAdT
+    w -= sign * vd
+    omega[...] = w
+    np.greater(vd, 0.0, out=ar)
+    np.less(vd, 0.0, out=al)
+    r -= kr * (w * ar)
+    l_ += kl * (w * al)
+    if project:
+        np.maximum(r, 0.0, out=r)
+        np.maximum(l_, 0.0, out=l_)
+
+
+try:  # optional compiled twin of _uio_numpy (same arithmetic, one call: lean 1 kHz loops)
+    import numba as _nb
+
+    @_nb.njit(cache=True)
+    def _uio_compiled(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project,
+                      sign):  # pragma: no cover - compiled
+        B, N = xi.shape
+        m = vd.shape[1]
+        for b in range(B):
+            for i in range(m):
+                w = 0.0
+                for j in range(N):
+                    w += xi[b, j] * PinvT[j, i]
+                w2 = 0.0
+                for j in range(N):
+                    w2 += xi_prev[b, j] * PAdT[j, i]
+                w = w - w2 - sign * vd[b, i]
+                omega[b, i] = w
+                ar[b, i] = vd[b, i] > 0.0
+                al[b, i] = vd[b, i] < 0.0
+                if ar[b, i]:
+                    r[b, i] -= kr[i] * w
+                if al[b, i]:
+                    l_[b, i] += kl[i] * w
+                if project:
+                    if r[b, i] < 0.0:
+                        r[b, i] = 0.0
+                    if l_[b, i] < 0.0:
+                        l_[b, i] = 0.0
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - numba is optional
+    _uio_compiled = None
+    HAVE_NUMBA = False
+
+
 def _per_input(value: Any, m: int, name: str, *, positive: bool) -> np.ndarray:
     """A per-input vector (scalar broadcast), or a per-scenario (batch, m) array."""
     try:
@@ -232,7 +283,13 @@ class UIOEstimator:
         self._PAdT = np.ascontiguousarray((self.Bd_pinv @ Ad).T)
         self._kr = self.gain_right * self.Ts
         self._kl = self.gain_left * self.Ts
+        self._sign = 1.0 if omega_sign == "corrected" else -1.0
+        self._kernel = _uio_numpy
         self.reset(_rows(self._r0, self._l0))
+
+    def use_compiled(self, flag: bool = True) -> None:
+        """Use the compiled (numba) observation step when numba is installed (same numbers)."""
+        self._kernel = _uio_compiled if (flag and HAVE_NUMBA) else _uio_numpy
 
     @classmethod
     def from_system(
@@ -295,22 +352,11 @@ class UIOEstimator:
         """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant."""
         if self._have_prev:
             vd = self._vhist[self._pos]  # v[k-d-1]
-            w = xi @ self._PinvT
-            w -= self._xi_prev @ self._PAdT
-            if self.omega_sign == "corrected":
-                w -= vd
-            else:
-                w += vd
-            self._omega = w
-            ar = vd > 0
-            al = vd < 0
-            self._adapt_r = ar
-            self._adapt_l = al
-            self._r -= np.where(ar, self._kr * w, 0.0)
-            self._l += np.where(al, self._kl * w, 0.0)
-            if self.project:
-                np.maximum(self._r, 0.0, out=self._r)
-                np.maximum(self._l, 0.0, out=self._l)
+            self._kernel(
+                np.ascontiguousarray(xi, dtype=float), self._xi_prev, vd, self._PinvT,
+                self._PAdT, self._kr, self._kl, self._r, self._l, self._omega, self._adapt_r,
+                self._adapt_l, self.project, self._sign,
+            )
         self._xi_prev[...] = xi
         self._have_prev = True
 

@@ -122,6 +122,7 @@ def build_controller(
     *,
     h: float | None = None,
     initial: dict[str, Any] | None = None,
+    compiled: bool = False,
 ) -> Controller:
     """The controller of ``case``: predictor, gains, excitation, inverse and estimator.
 
@@ -135,6 +136,8 @@ def build_controller(
     initial : dict, optional
         ``{"right": ..., "left": ...}`` initial estimates overriding the case (may be
         ``(batch, m)`` arrays, one row per scenario).
+    compiled : bool
+        Compiled (numba) feedback/inverse/UIO steps (see :class:`Controller`).
     """
     if design is None:
         from receptance.study import design_gains
@@ -158,6 +161,7 @@ def build_controller(
         inverse=inverse,
         beta=c["beta"],
         excitation=excitation,
+        compiled=compiled,
     )
 
 

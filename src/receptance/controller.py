@@ -33,6 +33,40 @@ from receptance.errors import DesignError, SimulationError
 
 __all__ = ["Controller", "INVERSES"]
 
+try:  # optional compiled feedback + inverse (same arithmetic as the numpy branch of step)
+    import numba as _nb
+
+    @_nb.njit(cache=True)
+    def _feedback_inverse(xf, xdf, FT, GT, exc, r, l_, beta, mode, v, u):  # pragma: no cover
+        B, n = xf.shape
+        m = FT.shape[1]
+        for b in range(B):
+            for i in range(m):
+                a = 0.0
+                for j in range(n):
+                    a += xdf[b, j] * FT[j, i]
+                g = 0.0
+                for j in range(n):
+                    g += xf[b, j] * GT[j, i]
+                vv = a + g + exc
+                v[b, i] = vv
+                if mode == 0:
+                    s = beta * vv
+                    if s < -l_[b, i]:
+                        s = -l_[b, i]
+                    if s > r[b, i]:
+                        s = r[b, i]
+                    u[b, i] = vv + s
+                elif mode == 1:
+                    u[b, i] = vv + (r[b, i] if vv > 0 else 0.0) - (l_[b, i] if vv < 0 else 0.0)
+                else:
+                    u[b, i] = vv
+
+    _HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    _feedback_inverse = None
+    _HAVE_NUMBA = False
+
 #: Dead-zone inverses a :class:`Controller` can apply.
 INVERSES = ("smooth", "exact", "none")
 
@@ -78,6 +112,10 @@ class Controller:
         Saturation slope of the smooth inverse.
     excitation : SquareWave or callable, optional
         ``t -> value`` added to ``v`` on every input.
+    compiled : bool
+        Use the compiled (numba) feedback, inverse and UIO step when numba is installed:
+        the same arithmetic in one call each, for a lean real-time loop. Off by default
+        (no compilation at start-up).
 
     Attributes
     ----------
@@ -96,6 +134,7 @@ class Controller:
         inverse: Literal["smooth", "exact", "none"] = "smooth",
         beta: float = 1e6,
         excitation: SquareWave | Any = None,
+        compiled: bool = False,
     ) -> None:
         F = np.asarray(F, dtype=float)
         G = np.asarray(G, dtype=float)
@@ -152,6 +191,10 @@ class Controller:
         self._FT = np.ascontiguousarray(self.F.T)
         self._GT = np.ascontiguousarray(self.G.T)
         self._kind = getattr(estimator, "kind", "none")
+        self.compiled = bool(compiled and _HAVE_NUMBA)
+        self._mode = {"smooth": 0, "exact": 1, "none": 2}[inverse]
+        if self.compiled and hasattr(estimator, "use_compiled"):
+            estimator.use_compiled(True)
         self.reset(1 if estimator is None else estimator.right.shape[0])
 
     # ---------------------------------------------------------------- runtime
@@ -172,6 +215,7 @@ class Controller:
         self._xdf = np.zeros((batch, self.n))
         self._xi = np.zeros((batch, 2 * self.n))
         self._exc = 0.0
+        self._zero = np.zeros((batch, self.m))
 
     @property
     def needs_ubar(self) -> bool:
@@ -205,19 +249,17 @@ class Controller:
                 est.observe(xi)
             elif kind == "reference15":
                 est.observe(ubar)
-            v = xdf @ self._FT
-            v += xf @ self._GT
             if self.excitation is not None:
                 self._exc = float(self.excitation((k // self.ratio) * self.Ts))
-                v += self._exc
-            if self.inverse == "smooth":
-                r, lft = est._r, est._l
-                u = v + np.minimum(np.maximum(self.beta * v, -lft), r)
-            elif self.inverse == "exact":
-                r, lft = est._r, est._l
-                u = v + np.where(v > 0, r, 0.0) - np.where(v < 0, lft, 0.0)
+            if self.compiled:
+                v = np.empty((self.batch, self.m))
+                u = np.empty((self.batch, self.m))
+                r, lft = (est._r, est._l) if est is not None else (self._zero, self._zero)
+                _feedback_inverse(np.ascontiguousarray(xf), np.ascontiguousarray(xdf),
+                                  self._FT, self._GT, self._exc, r, lft, self.beta,
+                                  self._mode, v, u)
             else:
-                u = v
+                v, u = self._feedback_numpy(xf, xdf, est)
             if kind in ("uio", "reference15"):
                 est.push(v)
             self._v = v
@@ -228,6 +270,24 @@ class Controller:
             self.predictor.update(self._v)
         self._k = k + 1
         return self._u
+
+    def _feedback_numpy(
+        self, xf: np.ndarray, xdf: np.ndarray, est: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``v = F x_f' + G x_f`` (+ excitation) and the inverse ``u_hat``, in numpy."""
+        v = xdf @ self._FT
+        v += xf @ self._GT
+        if self.excitation is not None:
+            v += self._exc
+        if self.inverse == "smooth":
+            r, lft = est._r, est._l
+            u = v + np.minimum(np.maximum(self.beta * v, -lft), r)
+        elif self.inverse == "exact":
+            r, lft = est._r, est._l
+            u = v + np.where(v > 0, r, 0.0) - np.where(v < 0, lft, 0.0)
+        else:
+            u = v
+        return v, u
 
     # ------------------------------------------------------------------ views
     @property

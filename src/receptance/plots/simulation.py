@@ -1,0 +1,102 @@
+"""Figures and files of a closed-loop run (floor 5).
+
+:func:`plot_run` draws one figure per signal group of a :class:`~receptance.result.Result`
+(displacements, velocities, ``v`` against ``u_bar``, estimates, ``omega``);
+:func:`save_run` writes the arrays (``run.npz``), the metrics (``metrics.json``) and the
+PNG figures into a folder (what ``receptance simulate CASE --out DIR`` writes).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from receptance.result import Result
+
+__all__ = ["FIGURES", "plot_run", "save_run"]
+
+#: Figure names written by :func:`save_run` (``<name>.png``).
+FIGURES = ("displacements", "velocities", "control", "estimates", "omega")
+
+
+def _axes(title: str, ylabel: str) -> tuple[Any, Any]:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), layout="constrained")
+    ax.set_title(title)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
+def plot_run(result: Result, scenario: int = 0) -> dict[str, Any]:
+    """Draw the figures of one scenario; returns ``{name: matplotlib Figure}``."""
+    r = result
+    b = scenario
+    t = r.t
+    figs: dict[str, Any] = {}
+    fig, ax = _axes("displacements", "x")
+    for i in range(r.n):
+        ax.plot(t, r.x[:, b, i], label=f"x{i + 1}")
+    ax.legend(loc="upper right")
+    figs["displacements"] = fig
+    fig, ax = _axes("velocities", "x'")
+    for i in range(r.n):
+        ax.plot(t, r.xdot[:, b, i], label=f"x'{i + 1}")
+    ax.legend(loc="upper right")
+    figs["velocities"] = fig
+    fig, ax = _axes("virtual control v and dead-zone output u_bar", "control")
+    for i in range(r.m):
+        ax.plot(t, r.v[:, b, i], label=f"v{i + 1}")
+        ax.plot(t, r.u_bar[:, b, i], "--", label=f"u_bar{i + 1}")
+    ax.legend(loc="upper right")
+    figs["control"] = fig
+    fig, ax = _axes("break-point estimates", "magnitude")
+    for i in range(r.m):
+        ax.plot(t, r.right[:, b, i], label=f"b_r{i + 1} estimate")
+        ax.plot(t, r.left[:, b, i], label=f"b_l{i + 1} estimate")
+        ax.axhline(r.true_right[b, i], color="k", lw=0.6, ls=":")
+        ax.axhline(r.true_left[b, i], color="k", lw=0.6, ls=":")
+    ax.legend(loc="upper right")
+    figs["estimates"] = fig
+    fig, ax = _axes("observer signal omega", "omega")
+    for i in range(r.m):
+        ax.plot(t, r.omega[:, b, i], label=f"omega{i + 1}")
+    ax.legend(loc="upper right")
+    figs["omega"] = fig
+    if r.diverged[b]:
+        for f in figs.values():
+            f.axes[0].annotate(f"diverged at t = {r.diverged_at[b]:.4g} s", (0.02, 0.9),
+                               xycoords="axes fraction", color="red")
+    return figs
+
+
+def save_run(result: Result, out_dir: str | Path, *, scenario: int = 0) -> list[Path]:
+    """Write ``run.npz``, ``metrics.json`` and the PNG figures into ``out_dir``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    npz = out / "run.npz"
+    np.savez_compressed(npz, **result.arrays())
+    written.append(npz)
+    mpath = out / "metrics.json"
+    mpath.write_text(json.dumps(result.metrics(), indent=2) + "\n")
+    written.append(mpath)
+    for name, fig in plot_run(result, scenario).items():
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    return written
