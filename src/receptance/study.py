@@ -39,7 +39,7 @@ def design_gains(case: Case, system: SecondOrderSystem | None = None) -> Design:
     system : SecondOrderSystem, optional
         Receptance model to design from (default: the case's nominal plant).
     """
-    sys_ = case.system if system is None else system
+    sys_ = case.design_model if system is None else system
     d = case["design"]
     delay = case.delay if d["delay_aware"] else 0.0
     method = d["method"]
@@ -64,15 +64,32 @@ def design_gains(case: Case, system: SecondOrderSystem | None = None) -> Design:
                 "or a partial sampled design"
             )
         return full_assignment(sys_, d["poles"], alpha=d["alpha"], delay=delay)
+    move = d["move"]
+    if case.measured_model is not None and system is None:
+        move = _snap_to_poles(move, sys_.eig().values)
     return partial_assignment(
         sys_,
-        d["move"],
+        move,
         d["to"],
         alpha=d["alpha"],
         delay=delay,
         domain=d["domain"],
         Ts=d["Ts"],
     )
+
+
+def _snap_to_poles(values: np.ndarray, poles: np.ndarray, rtol: float = 0.05) -> np.ndarray:
+    """Replace each value by the nearest identified pole (measured models: poles are estimates)."""
+    out = []
+    for v in values:
+        k = int(np.argmin(np.abs(poles - v)))
+        if abs(poles[k] - v) > rtol * max(1.0, abs(v)):
+            raise DesignError(
+                f"design.move {v:.6g} is not within {rtol:.0%} of an identified pole; "
+                f"the identified poles are {', '.join(f'{p:.6g}' for p in poles)}"
+            )
+        out.append(poles[k])
+    return np.asarray(out)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -47,13 +47,15 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "description": ("str", _OPT, ""),
     },
     "plant": {
-        "M": ("matrix", _REQ, None),
-        "C": ("matrix", _REQ, None),
-        "K": ("matrix", _REQ, None),
-        "B": ("matrix", _REQ, None),
+        "M": ("matrix", _OPT, None),
+        "C": ("matrix", _OPT, None),
+        "K": ("matrix", _OPT, None),
+        "B": ("matrix", _OPT, None),
         "delay": ("float", _OPT, 0.0),
         "units": ("str", _OPT, "SI"),
         "frf": ("str", _OPT, None),
+        "frf_n_modes": ("int", _OPT, None),
+        "frf_symmetric": ("bool", _OPT, True),
     },
     "plant.dead_zone": {
         "right": ("vector", _REQ, None),
@@ -271,6 +273,7 @@ class Case:
     source: str
     raw: dict[str, Any]
     sections: dict[str, dict[str, Any]]
+    _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __getitem__(self, path: str) -> dict[str, Any]:
         return self.sections[path]
@@ -281,20 +284,62 @@ class Case:
 
     @property
     def system(self) -> SecondOrderSystem:
-        """The nominal plant (what the controller is designed from)."""
+        """The nominal plant ``M, C, K, B`` (or, without them, the measured model's equivalent)."""
         p = self.sections["plant"]
+        if p["M"] is None:
+            try:
+                return self.measured_model.to_system()
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf: {exc}") from None
         try:
             return SecondOrderSystem(p["M"], p["C"], p["K"], p["B"])
         except ReceptanceError as exc:
             raise CaseFileError(f"[plant]: {exc}") from None
 
     @property
+    def frf_path(self) -> Path | None:
+        """Path of the measured FRFs (relative paths are read from the case file's folder)."""
+        f = self.sections["plant"]["frf"]
+        if f is None:
+            return None
+        path = Path(f)
+        if not path.is_absolute() and Path(self.source).is_file():
+            path = Path(self.source).parent / path
+        return path
+
+    @property
+    def measured_model(self) -> Any:
+        """The modal model identified from ``plant.frf`` (cached), or None without one."""
+        if self.frf_path is None:
+            return None
+        cached = self._cache.get("fit")
+        if cached is None:
+            from receptance.frf import identify, read_frf
+
+            p = self.sections["plant"]
+            try:
+                data = read_frf(self.frf_path, B=p["B"]) if p["B"] is not None else read_frf(
+                    self.frf_path
+                )
+                cached = identify(data, n_modes=p["frf_n_modes"], symmetric=p["frf_symmetric"])
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf ({self.frf_path}): {exc}") from None
+            self._cache["fit"] = cached
+        return cached.model
+
+    @property
+    def design_model(self) -> Any:
+        """What the gains and predictor are designed from: the measured model, else the plant."""
+        model = self.measured_model
+        return self.system if model is None else model
+
+    @property
     def n(self) -> int:
-        return int(self.sections["plant"]["M"].shape[0])
+        return int(self.system.n)
 
     @property
     def m(self) -> int:
-        return int(self.sections["plant"]["B"].shape[1])
+        return int(self.system.m)
 
     @property
     def delay(self) -> float:
@@ -303,6 +348,20 @@ class Case:
 
 def _check_consistency(case: Case) -> None:
     """Cross-key checks: vector lengths against n and m, required combinations."""
+    p = case["plant"]
+    missing = [k for k in ("M", "C", "K", "B") if p[k] is None]
+    if p["frf"] is None and missing:
+        raise CaseFileError(
+            f"missing key 'plant.{missing[0]}' (a matrix); give M, C, K, B or plant.frf"
+        )
+    mck = [k for k in missing if k != "B"]
+    if p["frf"] is not None and 0 < len(mck) < 3:
+        raise CaseFileError(
+            "with plant.frf give all of M, C, K (the true plant) or none of them; "
+            f"missing {', '.join('plant.' + k for k in mck)}"
+        )
+    if p["frf"] is not None and (case.frf_path is None or not case.frf_path.is_file()):
+        raise CaseFileError(f"key 'plant.frf': no file {case.frf_path}")
     sys_ = case.system  # validates M, C, K, B together
     n, m = sys_.n, sys_.m
     if case.delay < 0:
