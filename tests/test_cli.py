@@ -95,3 +95,15 @@ def test_console_script_no_traceback():
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.startswith("error: ")
+
+
+def test_design_json_reports_predictor_filter(capsys):
+    d1 = json.loads(run_ok(capsys, "design", "case1", "--json"))["predictor"]
+    assert d1["domain"] == "s"
+    np.testing.assert_allclose(d1["num"], [-0.3894, 0.1503, 1.0], atol=5e-5)
+    np.testing.assert_allclose(d1["den"], np.poly1d([0.5, 1]) ** 3, atol=1e-12)
+    assert max(d1["residuals"]["interpolation"]) < 1e-12
+    d4 = json.loads(run_ok(capsys, "design", "case4", "--json"))["predictor"]
+    assert d4["domain"] == "z"
+    np.testing.assert_allclose(d4["num"], [1, -1.273, -0.6766, 1.011], atol=5e-4)
+    np.testing.assert_allclose(d4["den"], [1, -1.82, 1.104, -0.2231], atol=5e-4)

@@ -23,7 +23,7 @@ from receptance.cases import Case
 from receptance.errors import CaseFileError, DesignError
 from receptance.system import SecondOrderSystem
 
-__all__ = ["CaseDesign", "design_case", "design_gains"]
+__all__ = ["CaseDesign", "design_case", "design_filter", "design_gains"]
 
 
 def _pairs(values: np.ndarray) -> list[list[float]]:
@@ -92,6 +92,24 @@ def _snap_to_poles(values: np.ndarray, poles: np.ndarray, rtol: float = 0.05) ->
     return np.asarray(out)
 
 
+def design_filter(case: Case, system: Any = None) -> Any:
+    """The FSP filter of ``[predictor]``: ``phi(s)`` (Appendix B.1), ``phi(z)`` (B.2), or None.
+
+    The discrete filter cancels every plant pole with ``Re >= 0`` (mapped to ``exp(lambda Ts)``).
+    """
+    from receptance import predictor as pr
+
+    p = case["predictor"]
+    model = case.design_model if system is None else system
+    if p["kind"] == "continuous":
+        return pr.design_continuous_filter(case.delay, p["tau_f"], p["resonances"])
+    if p["kind"] == "discrete":
+        Ts = float(p["Ts"])
+        steps = pr.delay_steps(case.delay, Ts, "plant.delay", "predictor.Ts")
+        return pr.design_discrete_filter(pr.poles_to_cancel(model, Ts), steps, p["a"], Ts=Ts)
+    return None
+
+
 @dataclass(frozen=True)
 class CaseDesign:
     """A case's design with the poles that check it.
@@ -152,10 +170,15 @@ def design_case(case: Case, *, roots: int = 6) -> CaseDesign:
             delayed = delayed_loop_roots(system, design.F, design.G, case.delay, count=roots)
         except DesignError:
             delayed = []
+    extras: dict[str, Any] = {}
+    filt = design_filter(case)
+    if filt is not None:
+        extras["predictor"] = filt.to_dict()
     return CaseDesign(
         design=design,
         open_loop_poles=system.poles,
         closed_loop_poles=cl,
         discrete_closed_loop_poles=dcl,
         delayed_roots=delayed,
+        extras=extras,
     )
