@@ -216,16 +216,17 @@ class TruePlant:
         """Exact ZOH matrices at ``h``: ``Ad`` (batch, 2n, 2n), ``Bd`` (batch, 2n, m + n)."""
         N = 2 * self.n
         count = batch if self.varies else 1
-        Ads, Bds = [], []
+        augs = []
         for b in range(count):
             A, Bu = self.continuous(b)
             p = Bu.shape[1]
             aug = np.zeros((N + p, N + p))
             aug[:N, :N] = A
             aug[:N, N:] = Bu
-            E = sla.expm(aug * h)
-            Ads.append(E[:N, :N])
-            Bds.append(E[:N, N:])
+            augs.append(aug * h)
+        E = sla.expm(np.stack(augs))  # one stacked call for every scenario
+        Ads = list(E[:, :N, :N])
+        Bds = list(E[:, :N, N:])
         Ad = np.broadcast_to(np.stack(Ads), (batch, N, N))
         Bd = np.broadcast_to(np.stack(Bds), (batch, N, Bds[0].shape[1]))
         return Ad, Bd
