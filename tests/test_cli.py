@@ -107,3 +107,23 @@ def test_design_json_reports_predictor_filter(capsys):
     assert d4["domain"] == "z"
     np.testing.assert_allclose(d4["num"], [1, -1.273, -0.6766, 1.011], atol=5e-4)
     np.testing.assert_allclose(d4["den"], [1, -1.82, 1.104, -0.2231], atol=5e-4)
+
+
+def test_simulate_json_and_out(capsys, tmp_path):
+    out = run_ok(
+        capsys, "simulate", "case4", "--json", "--out", str(tmp_path / "run"),
+        "--set", "simulation.t_final=30",
+    )
+    m = json.loads(out)
+    for key in ("final_estimates", "estimate_errors", "time_to_2pct", "max_abs_x_last10",
+                "rms_x_last10", "diverged", "diverged_at"):
+        assert key in m
+    assert m["diverged"] is False
+    assert abs(m["final_estimates"]["right"][0] - 0.5) < 0.02
+    files = {p.name for p in (tmp_path / "run").iterdir()}
+    assert "run.npz" in files and any(f.endswith(".png") for f in files)
+
+
+def test_simulate_bad_step_is_one_line(capsys):
+    code, _, err = run_cli(capsys, "simulate", "case1", "--set", "simulation.step=0.03")
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1

@@ -149,6 +149,55 @@ def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> 
         con.print(f"{key}: {json.dumps(value)}")
 
 
+@app.command()
+def simulate(
+    case: CaseArg,
+    json_: JsonOption = False,
+    out: Annotated[
+        str | None, typer.Option("--out", help="Folder for run.npz, metrics.json and PNG plots.")
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    set_: SetOption = None,
+) -> None:
+    """Simulate a case's closed loop (true plant, delay, dead zone, noise, controller)."""
+    from receptance.build import simulate_case
+    from receptance.cases import load_case
+
+    def run() -> Any:
+        loaded = load_case(case, set_ or [])
+        return simulate_case(loaded, progress=progress and not json_)
+
+    result = _guard(run)
+    metrics = result.metrics()
+    written = []
+    if out:
+        from receptance.plots.simulation import save_run
+
+        written = _guard(lambda: save_run(result, out))
+    if json_:
+        typer.echo(json.dumps(metrics))
+        return
+    con = Console()
+    table = Table(title=f"{case}: closed-loop metrics")
+    table.add_column("metric")
+    table.add_column("value")
+    for key, value in metrics.items():
+        table.add_row(key, _short(value))
+    con.print(table)
+    if written:
+        con.print(f"wrote {len(written)} files to {out}")
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, dict):
+        return ", ".join(f"{k}: {_short(v)}" for k, v in value.items())
+    if isinstance(value, list):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: no tracebacks, exit 2 on bad input."""
     try:
