@@ -24,7 +24,7 @@ Sign convention: ``v = F x_f' + G x_f`` (closed loop ``M s^2 + (C - B F) s +
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import comb
+from math import comb, factorial
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -336,8 +336,30 @@ class DiscreteFilter:
         return control.tf(self.num, self.den, self.Ts if self.Ts is not None else True)
 
     def ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """A discrete state-space realisation ``(A, B, C, D)`` (controllable form)."""
-        return tf_to_ss(self.num, self.den)
+        """A discrete state-space realisation ``(A, B, C, D)`` in chain (Jordan) form.
+
+        ``phi(z) = c_m + sum_j c_(m-j) (z - a)^-j`` with ``c_i`` the Taylor
+        coefficients of the numerator at ``a``; state ``s_j = u / (z - a)^j``:
+        ``A = a I + (ones below the diagonal)``, ``B = e_1``. Its entries are exact
+        (``a`` and 1), which keeps the ``m``-fold pole at ``a`` well conditioned,
+        unlike a companion form.
+        """
+        m = self.order
+        c = np.array(
+            [
+                np.polyval(np.polyder(self.num, i), self.a) / factorial(i)
+                if i
+                else np.polyval(self.num, self.a)
+                for i in range(m + 1)
+            ]
+        )
+        A = self.a * np.eye(m) + np.eye(m, k=-1)
+        B = np.zeros((m, 1))
+        if m:
+            B[0, 0] = 1.0
+        C = c[m - 1 :: -1].reshape(1, m) if m else np.zeros((1, 0))
+        D = np.array([[c[m]]])
+        return A, B, C, D
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (coefficients highest power first; poles as strings)."""
@@ -831,6 +853,20 @@ class ContinuousFSP:
         self._xhat, self._xhat_next = self._xhat_next, self._xhat
         self._ready = False
 
+    def internal_state(self) -> dict[str, np.ndarray]:
+        """Copies of every internal state, each of shape ``(batch, ...)``.
+
+        Keys: ``"model"`` (``xi_hat[k]``), ``"delay_line"`` (``(batch, d, 2n)``, oldest
+        first), ``"phi"`` (filter states; empty for ``phi = 1``).
+        """
+        buf = self._line._buf
+        order = (np.arange(self.d) + self._line._pos) % self.d
+        return {
+            "model": self._xhat.copy(),
+            "delay_line": np.moveaxis(buf[order], 0, 1).copy(),
+            "phi": np.zeros((self._batch, 0)) if self._phi is None else np.array(self._phi.state),
+        }
+
     def poles(self) -> np.ndarray:
         """Realised discrete poles: ``eig(Ad)``, ``d * 2n`` zeros (delay line), filter poles."""
         parts = [np.linalg.eigvals(self._Ad).astype(complex), np.zeros(self.d * 2 * self.n)]
@@ -844,24 +880,29 @@ class DiscreteFSP:
 
     ``xi_hat(z) = phi_s(z) S(z) Bd v(z) + phi(z) xi(z)``, where ``(z I - Ad)^-1 Bd =
     S(z) / beta(z)`` is the ZOH model of ``xi = [x; x']`` (``H(z) B`` over ``H_d(z) B``,
-    eqs. 2.52, 2.60) and the roots of ``beta`` are the poles the filter cancels
-    (eqs. 2.55-2.58).
+    eqs. 2.52, 2.60) and the roots of ``beta`` are the poles the filter cancels; this
+    is ``[1 - z^-l phi(z)] (z I - Ad)^-1 Bd v + phi(z) xi`` (eq. 2.55) with the
+    cancellation done exactly, so no internal signal diverges for an unstable plant.
 
-    Realisation (exact; no internal signal diverges for an unstable plant):
+    Realisation:
 
     1. ``Ad = V diag(A_u, A_s) V^-1`` (ordered real Schur form + Sylvester
        equation): ``A_u`` holds the cancelled poles, ``A_s`` the others, which must
        lie strictly inside the unit circle.
-    2. ``1 - z^-l phi(z) = P(z) / Q(z)``, ``Q = z^l (z - a)^m``. Since ``P`` vanishes
-       at the eigenvalues of ``A_u``, ``P(z) (z I - A_u)^-1 = D(z)``, a polynomial
-       matrix of degree ``l + m - 1`` (synthetic division; the remainder
-       ``P(A_u)`` is checked to be at rounding level and dropped). The unstable
-       part is then ``V_u D(z) W_u Bd / Q(z)``: an FIR over the last ``l + m`` values
-       of ``w = v / Q(z)`` (a ring buffer), with only the poles ``0`` and ``a``.
-    3. The stable part ``V_s (z I - A_s)^-1 W_s Bd (1 - z^-l phi(z))`` is the modal
-       model driven by ``v - z^-l phi(z) v``, computed from the same buffer.
-    4. ``phi(z)`` acts on each measured ``xi`` channel (biproper, uses ``xi[k]``).
+    2. Cancelled modes. As ``p^-l phi(p) = 1`` at every eigenvalue of ``A_u``,
+       ``phi(A_u) = A_u^l`` and ``[1 - z^-l phi(z)] (z I - A_u)^-1 =
+       sum_{i<l} z^-(i+1) A_u^i - z^-l Phi_1(z)``, where ``Phi_1(z) = [phi(z) I -
+       phi(A_u)] (z I - A_u)^-1`` is stable (poles at ``a`` only). The first term is
+       an FIR over the last ``l`` inputs; ``Phi_1`` is the filter ``phi`` run on the
+       modal coordinates, decoupled from ``A_u`` by a Sylvester equation
+       ``Pi A_u - (I (x) A_phi) Pi = I (x) b_phi``. This is the finite-spectrum form
+       of the unstable predictor; the unstable modes themselves are never
+       integrated.
+    3. Remaining modes: ``V_s (z I - A_s)^-1 W_s Bd`` driven by ``v - z^-l phi(z) v``.
+    4. ``phi(z)`` on each measured ``xi`` channel (biproper, uses ``xi[k]``).
 
+    ``phi`` is realised in chain form (:meth:`DiscreteFilter.ss`). The state is a
+    ring buffer of the last ``l`` values of ``v`` plus the filter and modal states.
     :meth:`state_space` gives the whole predictor as one
     :class:`~receptance.lti.DiscreteStateSpace` (inputs ``[v; xi]``, output
     ``xi_hat``) for analysis.
@@ -907,47 +948,56 @@ class DiscreteFSP:
         Bd = np.array(zoh.Bd)
         N2 = 2 * self.n
         m = self.m
-        mf = filt.order
         self._split(Ad, filt.poles)
-        # ---- unstable part: FIR taps E_r = V_u D_r W_u Bd on w = v / Q(z)
-        P, Q = filt.error_polynomials()
-        Nw = l + mf  # deg P = deg Q
-        p_low = P[::-1]
-        Au = self._Au
+        Aphi, bphi, cphi, dphi = filt.ss()
+        mf = Aphi.shape[0]
+        self._phi_abcd = (Aphi, bphi, cphi, dphi)
+        # ---- cancelled modes: FIR taps and the decoupled Phi_1 filter
+        Au, Vu, Bu = self._Au, self._Vu, self._Wu @ Bd
         L = Au.shape[0]
-        Dr = np.zeros((Nw, L, L))
         if L:
-            eye = np.eye(L)
-            Dr[Nw - 1] = p_low[Nw] * eye
-            for r in range(Nw - 1, 0, -1):
-                Dr[r - 1] = p_low[r] * eye + Au @ Dr[r]
-            rem = p_low[0] * eye + Au @ Dr[0]
-            nA = np.linalg.norm(Au, 2)
-            scale = float(np.sum(np.abs(p_low) * nA ** np.arange(Nw + 1)))
-            self.cancellation_residual = float(np.linalg.norm(rem, 2) / scale)
+            Al = np.linalg.matrix_power(Au, l)
+            phiA = _phi_of_matrix(filt, Au)
+            scale = max(1.0, float(np.linalg.norm(Al, 2)))
+            self.cancellation_residual = float(np.linalg.norm(phiA - Al, 2) / scale)
             if self.cancellation_residual > 1e-8:
                 raise DesignError(
                     "the filter does not cancel the model's poles "
-                    f"(relative residual {self.cancellation_residual:.3g}); design it with "
-                    "poles_to_cancel(model, Ts)"
+                    f"(relative residual |phi(A_u) - A_u^l| = {self.cancellation_residual:.3g}); "
+                    "design it with poles_to_cancel(model, Ts)"
                 )
-            E = np.einsum("ik,rkj,jl->ril", self._Vu, Dr, self._Wu @ Bd)  # (Nw, 2n, m)
+            # taps on the window [v[k-l], ..., v[k-1]]: v[k-1-i] gets V_u A_u^i B_u
+            taps = np.empty((l, m, N2))
+            P = Bu.copy()
+            for i in range(l):
+                taps[l - 1 - i] = (Vu @ P).T
+                P = Au @ P
+            eyeL = np.eye(L)
+            Ax = np.kron(eyeL, Aphi)
+            Pi = sla.solve_sylvester(-Ax, Au, np.kron(eyeL, bphi))
+            self._Ax = Ax
+            self._Bx = -Pi @ Bu
+            self._Cx = -Vu @ np.kron(eyeL, cphi)
         else:
             self.cancellation_residual = 0.0
-            E = np.zeros((Nw, N2, m))
-        self._E = E
-        self._Eflat = np.ascontiguousarray(E.transpose(0, 2, 1).reshape(Nw * m, N2))
-        self._Nw = Nw
-        self._mf = mf
-        self._crev = np.ascontiguousarray(filt.den[1:][::-1])  # w recursion, window[Nw-mf:]
-        self._psi = np.ascontiguousarray(filt.num[::-1])  # z^-l phi v = N(z) w, window[:mf+1]
-        # ---- stable part
+            taps = np.zeros((l, m, N2))
+            self._Ax = np.zeros((0, 0))
+            self._Bx = np.zeros((0, m))
+            self._Cx = np.zeros((N2, 0))
+        self._taps = np.ascontiguousarray(taps.reshape(l * m, N2))
+        self._Axt = np.ascontiguousarray(self._Ax.T)
+        self._Bxt = np.ascontiguousarray(self._Bx.T)
+        self._Cxt = np.ascontiguousarray(self._Cx.T)
+        # ---- phi on the delayed input (for the remaining modes)
+        self._phiv = DiscreteStateSpace(Aphi, bphi, cphi, dphi, self.dt).repeat(m)
+        # ---- remaining modes
         self._Bs = self._Ws @ Bd
         self._Ast = np.ascontiguousarray(self._As.T)
         self._Bst = np.ascontiguousarray(self._Bs.T)
         self._Vst = np.ascontiguousarray(self._Vs.T)
         # ---- phi on the measurement
-        self._phi = DiscreteStateSpace(*filt.ss(), self.dt).repeat(N2)
+        self._phi = DiscreteStateSpace(Aphi, bphi, cphi, dphi, self.dt).repeat(N2)
+        self._mf = mf
         self.reset(1)
 
     def _split(self, Ad: np.ndarray, cancel: np.ndarray) -> None:
@@ -1011,16 +1061,16 @@ class DiscreteFSP:
         if batch < 1:
             raise SimulationError(f"batch must be >= 1, got {batch}")
         self._batch = batch
-        self._wbuf = np.zeros((batch, 2 * self._Nw, self.m))
+        self._vbuf = np.zeros((batch, 2 * self.l, self.m))
         self._pos = 0
+        self._xx = np.zeros((batch, self._Ax.shape[0]))
+        self._xx_next = np.zeros_like(self._xx)
         self._xs = np.zeros((batch, self._As.shape[0]))
         self._xs_next = np.zeros_like(self._xs)
         self._xi = np.zeros((batch, 2 * self.n))
         self._phi.reset(batch)
+        self._phiv.reset(batch)
         self._ready = False
-
-    def _window(self) -> np.ndarray:
-        return self._wbuf[:, self._pos : self._pos + self._Nw, :]
 
     def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Filtered prediction ``(x_f, xdot_f)`` from the measurement at this instant."""
@@ -1029,7 +1079,9 @@ class DiscreteFSP:
         xi[:, :n] = _as_batch(x, self._batch, n, "x")
         xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
         y = self._phi.output(xi)
-        y += self._window().reshape(self._batch, -1) @ self._Eflat
+        win = self._vbuf[:, self._pos : self._pos + self.l, :]
+        y += win.reshape(self._batch, -1) @ self._taps
+        y += self._xx @ self._Cxt
         y += self._xs @ self._Vst
         self._ready = True
         return y[:, :n], y[:, n:]
@@ -1040,62 +1092,97 @@ class DiscreteFSP:
             raise SimulationError("call predict(x, xdot) before update(v) at each step")
         v = _as_batch(v, self._batch, self.m, "v")
         self._phi.advance(self._xi)
-        win = self._window()
-        ug = v - self._psi @ win[:, : self._mf + 1, :]
+        v_old = self._vbuf[:, self._pos, :]  # v[k - l]
+        ug = v - self._phiv.step(v_old)  # v - z^-l phi(z) v
         np.matmul(self._xs, self._Ast, out=self._xs_next)
         self._xs_next += ug @ self._Bst
         self._xs, self._xs_next = self._xs_next, self._xs
-        w_new = v - self._crev @ win[:, self._Nw - self._mf :, :]
-        self._wbuf[:, self._pos, :] = w_new
-        self._wbuf[:, self._pos + self._Nw, :] = w_new
-        self._pos = (self._pos + 1) % self._Nw
+        np.matmul(self._xx, self._Axt, out=self._xx_next)
+        self._xx_next += v_old @ self._Bxt
+        self._xx, self._xx_next = self._xx_next, self._xx
+        self._vbuf[:, self._pos, :] = v
+        self._vbuf[:, self._pos + self.l, :] = v
+        self._pos = (self._pos + 1) % self.l
         self._ready = False
+
+    def internal_state(self) -> dict[str, np.ndarray]:
+        """Copies of every internal state, each of shape ``(batch, ...)``.
+
+        Keys: ``"v_window"`` (the last ``l`` inputs), ``"phi_v"``, ``"phi_1"``
+        (cancelled-mode filter), ``"modal"`` (remaining modes), ``"phi_xi"``.
+        """
+        return {
+            "v_window": self._vbuf[:, self._pos : self._pos + self.l, :].copy(),
+            "phi_v": np.array(self._phiv.state),
+            "phi_1": self._xx.copy(),
+            "modal": self._xs.copy(),
+            "phi_xi": np.array(self._phi.state),
+        }
 
     # ------------------------------------------------------------------ analysis
     def state_space(self) -> DiscreteStateSpace:
         """The predictor as one block: inputs ``[v; xi]``, output ``xi_hat = [x_f; x_f']``.
 
-        The state is ``[w window (l+m) x m, modal state of A_s, phi states]``; its
-        runtime twin is :meth:`predict`/:meth:`update`.
+        The state is ``[v[k-l], ..., v[k-1], phi(v) states, Phi_1 states, modal state of
+        A_s, phi(xi) states]``; its runtime twin is :meth:`predict`/:meth:`update`.
         """
-        m, Nw, mf = self.m, self._Nw, self._mf
+        m, l = self.m, self.l
         N2 = 2 * self.n
-        ns = self._As.shape[0]
-        nphi = self._phi.n_states
-        Ntot = Nw * m + ns + nphi
+        pv, nx, ns, nphi = (
+            self._phiv.n_states,
+            self._Ax.shape[0],
+            self._As.shape[0],
+            (self._phi.n_states),
+        )
+        o_pv = l * m
+        o_x = o_pv + pv
+        o_s = o_x + nx
+        o_p = o_s + ns
+        Ntot = o_p + nphi
         A = np.zeros((Ntot, Ntot))
         B = np.zeros((Ntot, m + N2))
         C = np.zeros((N2, Ntot))
         D = np.zeros((N2, m + N2))
         eye_m = np.eye(m)
-        # window shift and recursion
-        for r in range(Nw - 1):
-            A[r * m : (r + 1) * m, (r + 1) * m : (r + 2) * m] = eye_m
-        last = slice((Nw - 1) * m, Nw * m)
-        for t in range(mf):
-            c0 = (Nw - mf + t) * m
-            A[last, c0 : c0 + m] -= self._crev[t] * eye_m
-        B[last, :m] = eye_m
-        # modal stable part driven by v - N(z) w
-        so = Nw * m
-        A[so : so + ns, so : so + ns] = self._As
-        for i in range(mf + 1):
-            A[so : so + ns, i * m : (i + 1) * m] -= self._psi[i] * self._Bs
-        B[so : so + ns, :m] = self._Bs
+        old = slice(0, m)  # v[k-l]
+        for j in range(l - 1):
+            A[j * m : (j + 1) * m, (j + 1) * m : (j + 2) * m] = eye_m
+        B[(l - 1) * m : l * m, :m] = eye_m
+        # phi on v[k-l]
+        A[o_pv:o_x, o_pv:o_x] = self._phiv.A
+        A[o_pv:o_x, old] = self._phiv.B
+        # Phi_1 on v[k-l]
+        A[o_x:o_s, o_x:o_s] = self._Ax
+        A[o_x:o_s, old] = self._Bx
+        # remaining modes driven by v - (C_pv chi + D_pv v[k-l])
+        A[o_s:o_p, o_s:o_p] = self._As
+        A[o_s:o_p, o_pv:o_x] = -self._Bs @ self._phiv.C
+        A[o_s:o_p, old] += -self._Bs @ self._phiv.D
+        B[o_s:o_p, :m] = self._Bs
         # phi on xi
-        po = so + ns
-        A[po:, po:] = self._phi.A
-        B[po:, m:] = self._phi.B
+        A[o_p:, o_p:] = self._phi.A
+        B[o_p:, m:] = self._phi.B
         # output
-        C[:, :so] = self._Eflat.T
-        C[:, so:po] = self._Vs
-        C[:, po:] = self._phi.C
+        C[:, :o_pv] = self._taps.T
+        C[:, o_x:o_s] = self._Cx
+        C[:, o_s:o_p] = self._Vs
+        C[:, o_p:] = self._phi.C
         D[:, m:] = self._phi.D
         return DiscreteStateSpace(A, B, C, D, self.dt)
 
     def poles(self) -> np.ndarray:
         """Realised discrete poles (eigenvalues of :meth:`state_space` ``.A``)."""
         return self.state_space().poles()
+
+
+def _phi_of_matrix(filt: DiscreteFilter, A: np.ndarray) -> np.ndarray:
+    """``phi(A) = N(A) (A - a I)^-m`` for a square matrix ``A``."""
+    eye = np.eye(A.shape[0])
+    Nm = np.zeros_like(A)
+    for c in filt.num:
+        Nm = Nm @ A + c * eye
+    Dm = np.linalg.matrix_power(A - filt.a * eye, filt.order)
+    return np.linalg.solve(Dm.T, Nm.T).T
 
 
 # =============================================================================
