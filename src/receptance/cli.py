@@ -163,17 +163,18 @@ def simulate(
     from receptance.build import simulate_case
     from receptance.cases import load_case
 
-    def run() -> Any:
-        loaded = load_case(case, set_ or [])
-        return simulate_case(loaded, progress=progress and not json_)
-
-    result = _guard(run)
+    loaded = _guard(lambda: load_case(case, set_ or []))
+    result = _guard(lambda: simulate_case(loaded, progress=progress and not json_))
     metrics = result.metrics()
     written = []
     if out:
         from receptance.plots.simulation import save_run
 
-        written = _guard(lambda: save_run(result, out))
+        written = _guard(
+            lambda: save_run(
+                result, out, dof_units=loaded.dof_units, input_units=loaded.input_units
+            )
+        )
     if json_:
         typer.echo(json.dumps(metrics))
         return

@@ -53,6 +53,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "B": ("matrix", _OPT, None),
         "delay": ("float", _OPT, 0.0),
         "units": ("str", _OPT, "SI"),
+        "dof_units": ("str_list", _OPT, None),
+        "input_units": ("str_list", _OPT, None),
         "frf": ("str", _OPT, None),
         "frf_n_modes": ("int", _OPT, None),
         "frf_symmetric": ("bool", _OPT, True),
@@ -129,6 +131,7 @@ def _kind_name(kind: Any) -> str:
         "matrix": "a matrix (list of rows of numbers)",
         "complex_list": 'a list of complex numbers as strings ("-1+1j") or numbers',
         "matrix_list": "a list of lists of numbers",
+        "str_list": "a list of strings",
     }[kind]
 
 
@@ -163,6 +166,10 @@ def _convert(key: str, value: Any, kind: Any) -> Any:
         if not np.isfinite(value) and key != "compensation.excitation.duration":
             raise fail(" (must be finite)")
         return float(value)
+    if kind == "str_list":
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+            raise fail()
+        return list(value)
     if kind == "vector":
         if not isinstance(value, list) or not value:
             raise fail()
@@ -342,6 +349,16 @@ class Case:
         return int(self.system.m)
 
     @property
+    def dof_units(self) -> list[str]:
+        """Unit of each displacement (default ``m``)."""
+        return self.sections["plant"]["dof_units"] or ["m"] * self.n
+
+    @property
+    def input_units(self) -> list[str]:
+        """Unit of each input (default ``N``)."""
+        return self.sections["plant"]["input_units"] or ["N"] * self.m
+
+    @property
     def delay(self) -> float:
         return float(self.sections["plant"]["delay"])
 
@@ -375,6 +392,12 @@ def _check_consistency(case: Case) -> None:
                 f"got {np.asarray(val).size}"
             )
 
+    for key, length, what in (("dof_units", n, "degree of freedom"), ("input_units", m, "input")):
+        units = case["plant"][key]
+        if units is not None and len(units) != length:
+            raise CaseFileError(
+                f"key 'plant.{key}': expected {length} strings (one per {what}), got {len(units)}"
+            )
     if case.has("plant.dead_zone"):
         for key in ("right", "left"):
             need_len("plant.dead_zone", key, m, "input")

@@ -33,39 +33,62 @@ def _axes(title: str, ylabel: str) -> tuple[Any, Any]:
     return fig, ax
 
 
-def plot_run(result: Result, scenario: int = 0) -> dict[str, Any]:
-    """Draw the figures of one scenario; returns ``{name: matplotlib Figure}``."""
+def _unit_label(quantity: str, units: list[str]) -> str:
+    """``"displacement [m]"`` when every channel shares a unit, else the unit goes in the legend."""
+    return f"{quantity} [{units[0]}]" if len(set(units)) == 1 else f"{quantity} (units in legend)"
+
+
+def plot_run(
+    result: Result,
+    scenario: int = 0,
+    *,
+    dof_units: list[str] | None = None,
+    input_units: list[str] | None = None,
+) -> dict[str, Any]:
+    """Draw the figures of one scenario; returns ``{name: matplotlib Figure}``.
+
+    Parameters
+    ----------
+    result : Result
+    scenario : int
+        Which scenario of a batch.
+    dof_units, input_units : list of str, optional
+        Unit of each displacement and of each input (default SI: ``m`` and ``N``).
+    """
     r = result
     b = scenario
     t = r.t
+    du = list(dof_units) if dof_units else ["m"] * r.n
+    iu = list(input_units) if input_units else ["N"] * r.m
+    vu = [f"{u}/s" for u in du]
     figs: dict[str, Any] = {}
-    fig, ax = _axes("displacements", "x")
+    fig, ax = _axes("displacements", _unit_label("displacement", du))
     for i in range(r.n):
-        ax.plot(t, r.x[:, b, i], label=f"x{i + 1}")
+        ax.plot(t, r.x[:, b, i], label=f"x{i + 1} [{du[i]}]")
     ax.legend(loc="upper right")
     figs["displacements"] = fig
-    fig, ax = _axes("velocities", "x'")
+    fig, ax = _axes("velocities", _unit_label("velocity", vu))
     for i in range(r.n):
-        ax.plot(t, r.xdot[:, b, i], label=f"x'{i + 1}")
+        ax.plot(t, r.xdot[:, b, i], label=f"x'{i + 1} [{vu[i]}]")
     ax.legend(loc="upper right")
     figs["velocities"] = fig
-    fig, ax = _axes("virtual control v and dead-zone output u_bar", "control")
+    fig, ax = _axes("virtual control v and dead-zone output u_bar", _unit_label("input", iu))
     for i in range(r.m):
-        ax.plot(t, r.v[:, b, i], label=f"v{i + 1}")
-        ax.plot(t, r.u_bar[:, b, i], "--", label=f"u_bar{i + 1}")
+        ax.plot(t, r.v[:, b, i], label=f"v{i + 1} [{iu[i]}]")
+        ax.plot(t, r.u_bar[:, b, i], "--", label=f"u_bar{i + 1} [{iu[i]}]")
     ax.legend(loc="upper right")
     figs["control"] = fig
-    fig, ax = _axes("break-point estimates", "magnitude")
+    fig, ax = _axes("break-point estimates (dotted: true values)", _unit_label("break point", iu))
     for i in range(r.m):
         ax.plot(t, r.right[:, b, i], label=f"b_r{i + 1} estimate")
-        ax.plot(t, r.left[:, b, i], label=f"b_l{i + 1} estimate")
+        ax.plot(t, r.left[:, b, i], label=f"b_l{i + 1} estimate (magnitude)")
         ax.axhline(r.true_right[b, i], color="k", lw=0.6, ls=":")
         ax.axhline(r.true_left[b, i], color="k", lw=0.6, ls=":")
     ax.legend(loc="upper right")
     figs["estimates"] = fig
-    fig, ax = _axes("observer signal omega", "omega")
+    fig, ax = _axes("observer signal omega = u_bar - v (delayed)", _unit_label("omega", iu))
     for i in range(r.m):
-        ax.plot(t, r.omega[:, b, i], label=f"omega{i + 1}")
+        ax.plot(t, r.omega[:, b, i], label=f"omega{i + 1} [{iu[i]}]")
     ax.legend(loc="upper right")
     figs["omega"] = fig
     if r.diverged[b]:
@@ -75,8 +98,17 @@ def plot_run(result: Result, scenario: int = 0) -> dict[str, Any]:
     return figs
 
 
-def save_run(result: Result, out_dir: str | Path, *, scenario: int = 0) -> list[Path]:
+def save_run(
+    result: Result,
+    out_dir: str | Path,
+    *,
+    scenario: int = 0,
+    dof_units: list[str] | None = None,
+    input_units: list[str] | None = None,
+) -> list[Path]:
     """Write ``run.npz``, ``metrics.json`` and the PNG figures into ``out_dir``.
+
+    ``dof_units`` and ``input_units`` label the axes (see :func:`plot_run`).
 
     Returns
     -------
@@ -94,7 +126,8 @@ def save_run(result: Result, out_dir: str | Path, *, scenario: int = 0) -> list[
     mpath = out / "metrics.json"
     mpath.write_text(json.dumps(result.metrics(), indent=2) + "\n")
     written.append(mpath)
-    for name, fig in plot_run(result, scenario).items():
+    figs = plot_run(result, scenario, dof_units=dof_units, input_units=input_units)
+    for name, fig in figs.items():
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
