@@ -203,3 +203,24 @@ def test_discretize_bad_input():
         discretize(A, B, C, D, 0.1, method="tustin")
     with pytest.raises(ModelError, match="square"):
         DiscreteStateSpace(np.zeros((2, 3)), B, C, D, 0.1)
+
+
+def test_foh_started_block_is_second_order_accurate():
+    """Sampled smooth input: FOH (started from zero state) error O(h^2), ZOH O(h)."""
+    Ac, Bc, Cc, Dc = tf_to_ss([-0.39, 0.15, 1.0], [0.125, 0.75, 1.5, 1.0])
+    t = np.linspace(0.0, 10.0, 40001)
+    u = np.sin(1.3 * t) + 0.5 * np.cos(0.4 * t) + 0.3
+    _, yc, _ = sig.lsim((Ac, Bc, Cc, Dc), u, t)
+    errs = {"zoh": [], "foh": []}
+    for h in (0.1, 0.05):
+        k = round(h / (t[1] - t[0]))
+        for method in errs:
+            blk = discretize(Ac, Bc, Cc, Dc, h, method)
+            blk.start(np.array([[u[0]]]))
+            y = blk.simulate(u[::k, None, None])[:, 0, 0]
+            errs[method].append(np.max(np.abs(y - yc[::k])))
+    assert 1.8 < errs["zoh"][0] / errs["zoh"][1] < 2.2
+    assert errs["foh"][0] / errs["foh"][1] > 3.5
+    assert errs["foh"][1] < 0.05 * errs["zoh"][1]
+    with pytest.raises(SimulationError, match="u0"):
+        blk.start(np.zeros((1, 2)))

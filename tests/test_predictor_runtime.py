@@ -68,8 +68,10 @@ def zero_delay_fsp_loop(plant, model_zoh, phi, F, G, steps, xi0):
     xm = np.zeros(2 * n)
     phi.reset(1)
     vs = []
-    for _ in range(steps):
+    for k in range(steps):
         e = (xi - xm)[None, :]
+        if k == 0:
+            phi.start(e)  # zero continuous filter state (matters for a FOH phi)
         xf = xm + (e[0] if phi is None else phi.step(e)[0])
         v = Kc @ xf
         vs.append(v)
@@ -270,7 +272,8 @@ def test_case1_initial_conditions_exact_and_converging_in_h(case1):
             errs[hold].append(np.max(np.abs(out.v[::stride, 0] - v_cont)))
     z, f = np.array(errs["zoh"]), np.array(errs["foh"])
     assert np.all(np.diff(z) < 0) and np.all(np.diff(f) < 0), errs
-    assert np.all(z[:-1] / z[1:] > 1.6), errs  # first order in h
+    assert np.all(z[:-1] / z[1:] > 1.6), errs  # first order in h (v is held over h)
+    assert np.all(f < z), errs  # a linear hold on e filters it more accurately
     assert z[-1] < 0.05 * np.max(np.abs(v_cont))
 
 

@@ -144,7 +144,10 @@ def discretize(A: Any, B: Any, C: Any, D: Any, h: float, method: str = "zoh") ->
     method : {"zoh", "foh"}
         ``"zoh"``: exact for an input held over each step. ``"foh"``: exact for an
         input linear between samples (triangle hold); the result is then biproper
-        (state ``x[k] - G1 u[k]``), so the output at ``k`` uses ``u[k]``.
+        (state ``zeta[k] = x[k] - G1 u[k]``, recorded as ``state_offset = G1``), so the
+        output at ``k`` uses ``u[k]``. Start it with
+        :meth:`DiscreteStateSpace.start` to begin from a continuous state (zero by
+        default): a plain :meth:`DiscreteStateSpace.reset` means ``x[0] = G1 u[0]``.
 
     Returns
     -------
@@ -157,7 +160,7 @@ def discretize(A: Any, B: Any, C: Any, D: Any, h: float, method: str = "zoh") ->
     if method == "foh":
         Ad, G0, G1 = foh_matrices(A, B, h)
         Bd = G0 + Ad @ G1 - G1
-        return DiscreteStateSpace(Ad, Bd, C, D + C @ G1, h)
+        return DiscreteStateSpace(Ad, Bd, C, D + C @ G1, h, state_offset=G1)
     raise ModelError(f"method must be 'zoh' or 'foh', got {method!r}")
 
 
@@ -227,11 +230,22 @@ class DiscreteStateSpace:
         Shapes ``(N, N)``, ``(N, p)``, ``(q, N)``, ``(q, p)`` (``D`` may be 0).
     dt : float
         Sample period [s].
+    state_offset : array_like, shape (N, p), optional
+        For a block discretised with a first-order hold: the state is
+        ``x - state_offset u`` of the continuous state ``x`` (see :meth:`start`).
     """
 
-    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float) -> None:
+    def __init__(self, A: Any, B: Any, C: Any, D: Any, dt: float, state_offset: Any = None) -> None:
         A, B, C, D = _check_abcd(A, B, C, D)
         self.dt = _check_step(dt, "dt")
+        if state_offset is not None:
+            state_offset = np.asarray(state_offset, dtype=float)
+            if state_offset.shape != B.shape:
+                raise ModelError(
+                    f"state_offset must have the shape of B {B.shape}, got {state_offset.shape}"
+                )
+            state_offset.setflags(write=False)
+        self.state_offset = state_offset
         for a in (A, B, C, D):
             a.setflags(write=False)
         self._A, self._B, self._C, self._D = A, B, C, D
@@ -315,6 +329,19 @@ class DiscreteStateSpace:
                     f"({self.n_states},)"
                 ) from None
 
+    def start(self, u0: np.ndarray, x0: Any = None) -> None:
+        """Set the state from the continuous state ``x0`` (default 0) and the first input.
+
+        For a block with a ``state_offset`` (FOH) the state becomes
+        ``x0 - state_offset u0``; otherwise ``x0``. The batch is that of ``u0``.
+        """
+        u0 = np.asarray(u0, dtype=float)
+        if u0.ndim != 2 or u0.shape[1] != self.n_inputs:
+            raise SimulationError(f"u0 has shape {u0.shape}, expected (batch, {self.n_inputs})")
+        self.reset(u0.shape[0], x0)
+        if self.state_offset is not None:
+            self._x -= u0 @ self.state_offset.T
+
     def _check_u(self, u: np.ndarray) -> np.ndarray:
         if u.shape != (self._x.shape[0], self.n_inputs):
             raise SimulationError(
@@ -394,6 +421,7 @@ class DiscreteStateSpace:
             np.kron(eye, self._C),
             np.kron(eye, self._D),
             self.dt,
+            state_offset=None if self.state_offset is None else np.kron(eye, self.state_offset),
         )
 
     # ------------------------------------------------------------------ interop

@@ -728,7 +728,8 @@ class ContinuousFSP:
     - a delay line of ``d = tau / h`` steps gives ``xi_hat[k - d]``;
     - ``e[k] = xi[k] - xi_hat[k - d]`` (displacement and velocity) passes through
       ``phi`` discretised at ``h`` (``hold="zoh"``: ``e`` taken as held over each
-      step, the default; ``"foh"``: linear between samples, more accurate);
+      step, the default; ``"foh"``: linear between samples, more accurate; the
+      filter starts from zero state at the first call after :meth:`reset`);
     - ``xi_f[k] = xi_hat[k] + (phi e)[k]``.
 
     With a perfect model and no disturbance ``e = 0`` exactly, so ``xi_f`` is the
@@ -820,6 +821,7 @@ class ContinuousFSP:
         if self._phi is not None:
             self._phi.reset(batch)
         self._ready = False
+        self._first = True
 
     @property
     def model_state(self) -> np.ndarray:
@@ -835,6 +837,9 @@ class ContinuousFSP:
         xi[:, :n] = _as_batch(x, self._batch, n, "x")
         xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
         np.subtract(xi, self._line.peek(), out=self._e)
+        if self._first and self._phi is not None and self._phi.state_offset is not None:
+            self._phi.start(self._e)  # FOH: the filter starts from zero continuous state
+        self._first = False
         corr = self._e.copy() if self._phi is None else self._phi.output(self._e)
         corr += self._xhat
         self._ready = True
@@ -950,7 +955,6 @@ class DiscreteFSP:
         m = self.m
         self._split(Ad, filt.poles)
         Aphi, bphi, cphi, dphi = filt.ss()
-        mf = Aphi.shape[0]
         self._phi_abcd = (Aphi, bphi, cphi, dphi)
         # ---- cancelled modes: FIR taps and the decoupled Phi_1 filter
         Au, Vu, Bu = self._Au, self._Vu, self._Wu @ Bd
@@ -985,19 +989,43 @@ class DiscreteFSP:
             self._Bx = np.zeros((0, m))
             self._Cx = np.zeros((N2, 0))
         self._taps = np.ascontiguousarray(taps.reshape(l * m, N2))
-        self._Axt = np.ascontiguousarray(self._Ax.T)
-        self._Bxt = np.ascontiguousarray(self._Bx.T)
-        self._Cxt = np.ascontiguousarray(self._Cx.T)
-        # ---- phi on the delayed input (for the remaining modes)
-        self._phiv = DiscreteStateSpace(Aphi, bphi, cphi, dphi, self.dt).repeat(m)
-        # ---- remaining modes
-        self._Bs = self._Ws @ Bd
-        self._Ast = np.ascontiguousarray(self._As.T)
-        self._Bst = np.ascontiguousarray(self._Bs.T)
-        self._Vst = np.ascontiguousarray(self._Vs.T)
-        # ---- phi on the measurement
-        self._phi = DiscreteStateSpace(Aphi, bphi, cphi, dphi, self.dt).repeat(N2)
-        self._mf = mf
+        Bs = self._Ws @ Bd
+        # ---- one "core" block: state [phi(v[k-l]) | Phi_1 | remaining modes | phi(xi)],
+        # inputs v[k-l], v[k], xi[k]; the window of past inputs lives in a ring buffer
+        Apv, Bpv, Cpv, Dpv = (np.kron(np.eye(m), M_) for M_ in (Aphi, bphi, cphi, dphi))
+        Aq, Bq, Cq, Dq = (np.kron(np.eye(N2), M_) for M_ in (Aphi, bphi, cphi, dphi))
+        sizes = [Apv.shape[0], self._Ax.shape[0], self._As.shape[0], Aq.shape[0]]
+        o = np.concatenate([[0], np.cumsum(sizes)])
+        self._slices = {
+            "phi_v": slice(o[0], o[1]),
+            "phi_1": slice(o[1], o[2]),
+            "modal": slice(o[2], o[3]),
+            "phi_xi": slice(o[3], o[4]),
+        }
+        sv, s1, sm, sq = self._slices.values()
+        nc = int(o[4])
+        Ac = np.zeros((nc, nc))
+        Bo = np.zeros((nc, m))  # from v[k-l]
+        Bv = np.zeros((nc, m))  # from v[k]
+        Bxi = np.zeros((nc, N2))  # from xi[k]
+        Cc = np.zeros((N2, nc))
+        Ac[sv, sv] = Apv
+        Bo[sv] = Bpv
+        Ac[s1, s1] = self._Ax
+        Bo[s1] = self._Bx
+        Ac[sm, sm] = self._As  # driven by v - z^-l phi(z) v
+        Ac[sm, sv] = -Bs @ Cpv
+        Bo[sm] = -Bs @ Dpv
+        Bv[sm] = Bs
+        Ac[sq, sq] = Aq
+        Bxi[sq] = Bq
+        Cc[:, s1] = self._Cx
+        Cc[:, sm] = self._Vs
+        Cc[:, sq] = Cq
+        self._core = (Ac, Bo, Bv, Bxi, Cc, Dq)
+        self._Act, self._Bot, self._Bvt, self._Bxit, self._Cct, self._Dxit = (
+            np.ascontiguousarray(M_.T) for M_ in self._core
+        )
         self.reset(1)
 
     def _split(self, Ad: np.ndarray, cancel: np.ndarray) -> None:
@@ -1063,13 +1091,10 @@ class DiscreteFSP:
         self._batch = batch
         self._vbuf = np.zeros((batch, 2 * self.l, self.m))
         self._pos = 0
-        self._xx = np.zeros((batch, self._Ax.shape[0]))
-        self._xx_next = np.zeros_like(self._xx)
-        self._xs = np.zeros((batch, self._As.shape[0]))
-        self._xs_next = np.zeros_like(self._xs)
+        nc = self._Act.shape[0]
+        self._c = np.zeros((batch, nc))
+        self._cn = np.zeros((batch, nc))
         self._xi = np.zeros((batch, 2 * self.n))
-        self._phi.reset(batch)
-        self._phiv.reset(batch)
         self._ready = False
 
     def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1078,11 +1103,9 @@ class DiscreteFSP:
         xi = self._xi
         xi[:, :n] = _as_batch(x, self._batch, n, "x")
         xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
-        y = self._phi.output(xi)
-        win = self._vbuf[:, self._pos : self._pos + self.l, :]
-        y += win.reshape(self._batch, -1) @ self._taps
-        y += self._xx @ self._Cxt
-        y += self._xs @ self._Vst
+        y = self._c @ self._Cct
+        y += xi @ self._Dxit
+        y += self._vbuf[:, self._pos : self._pos + self.l, :].reshape(self._batch, -1) @ self._taps
         self._ready = True
         return y[:, :n], y[:, n:]
 
@@ -1091,15 +1114,13 @@ class DiscreteFSP:
         if not self._ready:
             raise SimulationError("call predict(x, xdot) before update(v) at each step")
         v = _as_batch(v, self._batch, self.m, "v")
-        self._phi.advance(self._xi)
         v_old = self._vbuf[:, self._pos, :]  # v[k - l]
-        ug = v - self._phiv.step(v_old)  # v - z^-l phi(z) v
-        np.matmul(self._xs, self._Ast, out=self._xs_next)
-        self._xs_next += ug @ self._Bst
-        self._xs, self._xs_next = self._xs_next, self._xs
-        np.matmul(self._xx, self._Axt, out=self._xx_next)
-        self._xx_next += v_old @ self._Bxt
-        self._xx, self._xx_next = self._xx_next, self._xx
+        cn = self._cn
+        np.matmul(self._c, self._Act, out=cn)
+        cn += v_old @ self._Bot
+        cn += v @ self._Bvt
+        cn += self._xi @ self._Bxit
+        self._c, self._cn = cn, self._c
         self._vbuf[:, self._pos, :] = v
         self._vbuf[:, self._pos + self.l, :] = v
         self._pos = (self._pos + 1) % self.l
@@ -1108,66 +1129,42 @@ class DiscreteFSP:
     def internal_state(self) -> dict[str, np.ndarray]:
         """Copies of every internal state, each of shape ``(batch, ...)``.
 
-        Keys: ``"v_window"`` (the last ``l`` inputs), ``"phi_v"``, ``"phi_1"``
-        (cancelled-mode filter), ``"modal"`` (remaining modes), ``"phi_xi"``.
+        Keys: ``"v_window"`` (``v[k-l], ..., v[k-1]``), ``"phi_v"`` (``phi`` on the
+        delayed input), ``"phi_1"`` (cancelled-mode filter), ``"modal"`` (remaining
+        modes), ``"phi_xi"`` (``phi`` on the measurement).
         """
-        return {
-            "v_window": self._vbuf[:, self._pos : self._pos + self.l, :].copy(),
-            "phi_v": np.array(self._phiv.state),
-            "phi_1": self._xx.copy(),
-            "modal": self._xs.copy(),
-            "phi_xi": np.array(self._phi.state),
-        }
+        out = {"v_window": self._vbuf[:, self._pos : self._pos + self.l, :].copy()}
+        for k, s in self._slices.items():
+            out[k] = self._c[:, s].copy()
+        return out
 
     # ------------------------------------------------------------------ analysis
     def state_space(self) -> DiscreteStateSpace:
         """The predictor as one block: inputs ``[v; xi]``, output ``xi_hat = [x_f; x_f']``.
 
-        The state is ``[v[k-l], ..., v[k-1], phi(v) states, Phi_1 states, modal state of
-        A_s, phi(xi) states]``; its runtime twin is :meth:`predict`/:meth:`update`.
+        The state is ``[v[k-l], ..., v[k-1], core]`` with the core states of
+        :meth:`internal_state`; its runtime twin is :meth:`predict`/:meth:`update`.
         """
         m, l = self.m, self.l
         N2 = 2 * self.n
-        pv, nx, ns, nphi = (
-            self._phiv.n_states,
-            self._Ax.shape[0],
-            self._As.shape[0],
-            (self._phi.n_states),
-        )
-        o_pv = l * m
-        o_x = o_pv + pv
-        o_s = o_x + nx
-        o_p = o_s + ns
-        Ntot = o_p + nphi
+        Ac, Bo, Bv, Bxi, Cc, Dq = self._core
+        nw = l * m
+        Ntot = nw + Ac.shape[0]
         A = np.zeros((Ntot, Ntot))
         B = np.zeros((Ntot, m + N2))
         C = np.zeros((N2, Ntot))
         D = np.zeros((N2, m + N2))
         eye_m = np.eye(m)
-        old = slice(0, m)  # v[k-l]
         for j in range(l - 1):
             A[j * m : (j + 1) * m, (j + 1) * m : (j + 2) * m] = eye_m
-        B[(l - 1) * m : l * m, :m] = eye_m
-        # phi on v[k-l]
-        A[o_pv:o_x, o_pv:o_x] = self._phiv.A
-        A[o_pv:o_x, old] = self._phiv.B
-        # Phi_1 on v[k-l]
-        A[o_x:o_s, o_x:o_s] = self._Ax
-        A[o_x:o_s, old] = self._Bx
-        # remaining modes driven by v - (C_pv chi + D_pv v[k-l])
-        A[o_s:o_p, o_s:o_p] = self._As
-        A[o_s:o_p, o_pv:o_x] = -self._Bs @ self._phiv.C
-        A[o_s:o_p, old] += -self._Bs @ self._phiv.D
-        B[o_s:o_p, :m] = self._Bs
-        # phi on xi
-        A[o_p:, o_p:] = self._phi.A
-        B[o_p:, m:] = self._phi.B
-        # output
-        C[:, :o_pv] = self._taps.T
-        C[:, o_x:o_s] = self._Cx
-        C[:, o_s:o_p] = self._Vs
-        C[:, o_p:] = self._phi.C
-        D[:, m:] = self._phi.D
+        B[(l - 1) * m : nw, :m] = eye_m
+        A[nw:, nw:] = Ac
+        A[nw:, :m] = Bo
+        B[nw:, :m] = Bv
+        B[nw:, m:] = Bxi
+        C[:, :nw] = self._taps.T
+        C[:, nw:] = Cc
+        D[:, m:] = Dq
         return DiscreteStateSpace(A, B, C, D, self.dt)
 
     def poles(self) -> np.ndarray:
