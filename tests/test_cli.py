@@ -127,3 +127,27 @@ def test_simulate_json_and_out(capsys, tmp_path):
 def test_simulate_bad_step_is_one_line(capsys):
     code, _, err = run_cli(capsys, "simulate", "case1", "--set", "simulation.step=0.03")
     assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_analyze_case4_both_loops(capsys, tmp_path):
+    d = json.loads(run_ok(capsys, "analyze", "case4", "--json"))
+    assert d["loop"] == "delay-free"
+    (c,) = d["limit_cycles"]
+    assert c["crossing"][0] == pytest.approx(-10.652, abs=2e-3)  # printed -10.6 (E15)
+    assert c["omega"] == pytest.approx(2.529, abs=1e-3)  # printed 2.53
+    assert c["describing_function"] == pytest.approx(0.094, abs=5e-4)
+    assert c["amplitude"] == pytest.approx(0.615, abs=1e-3)
+    assert c["stable"] is True
+    plot = tmp_path / "nyq.png"
+    p = json.loads(run_ok(capsys, "analyze", "case4", "--json", "--loop", "predictor",
+                          "--plot", str(plot)))
+    amps = [c["amplitude"] for c in p["limit_cycles"] if c["stable"]]
+    assert amps and 0.75 < amps[0] < 0.87  # E16: larger than the delay-free 0.615
+    assert plot.stat().st_size > 10_000
+
+
+def test_analyze_errors(capsys):
+    code, _, err = run_cli(capsys, "analyze", "case1", "--loop", "predictor")
+    assert code == 2 and "discrete FSP" in err
+    code, _, err = run_cli(capsys, "analyze", "case4", "--loop", "bogus")
+    assert code == 2 and "loop must be one of" in err

@@ -150,6 +150,57 @@ def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> 
 
 
 @app.command()
+def analyze(
+    case: CaseArg,
+    json_: JsonOption = False,
+    loop: Annotated[
+        str,
+        typer.Option(help="Loop to analyse: delay-free (eq. 2.39), delayed, sampled, predictor."),
+    ] = "delay-free",
+    plot: Annotated[
+        str | None, typer.Option("--plot", help="Save the Nyquist and N(A) figure (PNG).")
+    ] = None,
+    set_: SetOption = None,
+) -> None:
+    """Predict dead-zone limit cycles by harmonic balance (Nyquist of L against -1/N(A))."""
+    from receptance.analysis import analyze_case
+    from receptance.cases import load_case
+
+    loaded = _guard(lambda: load_case(case, set_ or []))
+    result = _guard(lambda: analyze_case(loaded, loop))
+    if plot:
+        from receptance.plots.deadzone import plot_limit_cycles
+
+        _guard(lambda: plot_limit_cycles(result, path=plot, amplitude_unit=loaded.input_units[0]))
+    data = result.to_dict()
+    if json_:
+        typer.echo(json.dumps(data))
+        return
+    con = Console()
+    con.print(f"[bold]{case}[/bold]: {data['loop']} loop")
+    cycles = data["limit_cycles"]
+    if not cycles:
+        con.print(f"no limit cycle predicted: {data.get('note', '')}")
+    else:
+        table = Table(title="predicted limit cycles of v")
+        for col in ("omega [rad/s]", "amplitude", "N(A)", "crossing", "stable"):
+            table.add_column(col)
+        for c in cycles:
+            table.add_row(
+                f"{c['omega']:.5g}",
+                f"{c['amplitude']:.5g}",
+                f"{c['describing_function']:.5g}",
+                _fmt_c(complex(*c["crossing"])),
+                "yes" if c["stable"] else "no",
+            )
+        con.print(table)
+        if data.get("note"):
+            con.print(data["note"])
+    if plot:
+        con.print(f"wrote {plot}")
+
+
+@app.command()
 def simulate(
     case: CaseArg,
     json_: JsonOption = False,
