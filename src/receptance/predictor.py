@@ -955,7 +955,6 @@ class DiscreteFSP:
         m = self.m
         self._split(Ad, filt.poles)
         Aphi, bphi, cphi, dphi = filt.ss()
-        self._phi_abcd = (Aphi, bphi, cphi, dphi)
         # ---- cancelled modes: FIR taps and the decoupled Phi_1 filter
         Au, Vu, Bu = self._Au, self._Vu, self._Wu @ Bd
         L = Au.shape[0]
