@@ -151,3 +151,19 @@ def test_analyze_errors(capsys):
     assert code == 2 and "discrete FSP" in err
     code, _, err = run_cli(capsys, "analyze", "case4", "--loop", "bogus")
     assert code == 2 and "loop must be one of" in err
+
+
+def test_sweep_json_and_resume(capsys, tmp_path):
+    out = tmp_path / "s.csv"
+    args = ["sweep", "case4", "--grid", "simulation.model_error.alpha_K=-0.1:0.1:3",
+            "--set", "simulation.t_final=10", "--out", str(out), "--json"]
+    s = json.loads(run_ok(capsys, *args, "--plot", str(tmp_path / "plots")))
+    assert s["scenarios"] == 3
+    assert out.is_file() and any((tmp_path / "plots").iterdir())
+    again = json.loads(run_ok(capsys, *args, "--resume"))
+    assert again["resumed_scenarios"] == 3 and again["new_scenarios"] == 0
+
+
+def test_sweep_bad_spec(capsys):
+    code, _, err = run_cli(capsys, "sweep", "case1", "--grid", "plant.delay=1:2")
+    assert code == 2 and err.startswith("error: ")

@@ -201,6 +201,96 @@ def analyze(
 
 
 @app.command()
+def sweep(
+    case: CaseArg,
+    grid: Annotated[
+        list[str] | None,
+        typer.Option("--grid", help="KEY=START:STOP:COUNT or KEY=V1,V2,... (repeatable)."),
+    ] = None,
+    random: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--random", help="KEY=uniform(a,b) | normal(mu,sigma) | choice(a,b,...) (repeatable)."
+        ),
+    ] = None,
+    samples: Annotated[int | None, typer.Option(help="Random draws per grid point.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the random draws and noise.")] = 0,
+    workers: Annotated[int, typer.Option(help="Local worker processes.")] = 1,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, e.g. tcp://HOST:8786.")
+    ] = None,
+    dask_local: Annotated[
+        int | None, typer.Option("--dask-local", help="Start a Dask LocalCluster of N workers.")
+    ] = None,
+    out: Annotated[str, typer.Option(help="CSV file the results stream to.")] = "sweep.csv",
+    resume: Annotated[bool, typer.Option(help="Complete an interrupted sweep in --out.")] = False,
+    evaluator: Annotated[
+        str, typer.Option(help="simulate (full nonlinear loop) or theory (linear loop, exact).")
+    ] = "simulate",
+    plot: Annotated[
+        str | None, typer.Option("--plot", help="Folder for maps/marginals/histograms (PNG).")
+    ] = None,
+    json_: JsonOption = False,
+    set_: SetOption = None,
+) -> None:
+    """Robustness grid or Monte-Carlo sweep over any case keys (local processes or Dask)."""
+    from receptance.cases import load_case
+    from receptance.sweep import run_sweep
+
+    loaded = _guard(lambda: load_case(case, set_ or []))
+    result = _guard(
+        lambda: run_sweep(
+            loaded,
+            grid=grid or [],
+            random=random or [],
+            samples=samples,
+            seed=seed,
+            workers=workers,
+            scheduler=scheduler,
+            dask_local=dask_local,
+            out=out,
+            resume=resume,
+            progress=not json_,
+            evaluator=evaluator,
+        )
+    )
+    summary = result.summary()
+    paths = []
+    if plot:
+        from receptance.plots.sweep import sweep_figures
+
+        paths, _ = _guard(lambda: sweep_figures(result, plot))
+    if json_:
+        typer.echo(json.dumps(summary))
+        return
+    con = Console()
+    info = result.info
+    con.print(
+        f"{len(result)} scenarios of {case} -> {out} "
+        f"({info.get('elapsed_s', float('nan')):.3g} s, "
+        f"{info.get('scenarios_per_s', float('nan')):.3g} scenarios/s)"
+    )
+    con.print(
+        f"stable {summary['stable']}, bounded {summary['bounded']}, "
+        f"diverged {summary['diverged']}"
+    )
+    for key, ranges in summary.get("stable_ranges", {}).items():
+        con.print(f"stable range of {key}: {_short(ranges)}")
+    if len(result) <= 50:
+        cols = ["scenario", *result.keys, "stable", "bounded", "diverged", "iae_x",
+                "settling_time"]
+        cols = [c for c in cols if c in result.table]
+        table = Table()
+        for c in cols:
+            table.add_column(c.rsplit(".", 1)[-1])
+        for i in range(len(result)):
+            table.add_row(*(_short(result.table[c][i].item()) for c in cols))
+        con.print(table)
+    for p in paths:
+        con.print(f"wrote {p}")
+
+
+@app.command()
 def simulate(
     case: CaseArg,
     json_: JsonOption = False,
