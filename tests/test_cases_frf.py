@@ -49,3 +49,18 @@ def test_missing_frf_file(tmp_path):
     p.write_text(text)
     with pytest.raises(CaseFileError, match="plant.frf"):
         load_case(p)
+
+
+def test_whole_loop_from_measured_frf_converges_on_true_plant(tmp_path):
+    # gains, predictor filter, FSP model and UIO model all from 1 %-noise FRFs; true plant M, C, K
+    from receptance.build import simulate_case
+
+    path, true = _case3_with_frf(tmp_path, noise=0.01)
+    case = load_case(path, ["simulation.t_final=40"])
+    assert case.controller_model is not case.system
+    r = simulate_case(case)
+    m = r.metrics()
+    assert not m["diverged"]
+    assert abs(m["estimate_errors"]["right"][0]) < 0.05 * 0.04
+    assert abs(m["estimate_errors"]["left"][0]) < 0.05 * 0.03
+    assert m["max_abs_x_last10"] < 0.1 * 0.1  # from x1(0) = 0.1 rad

@@ -69,25 +69,23 @@ def build_predictor(case: Case, *, h: float | None = None) -> Any:
         Base step for the continuous FSP (default ``simulation.step``).
     """
     from receptance import predictor as pr
+    from receptance.study import design_filter
 
     p = case["predictor"]
     kind = p["kind"]
-    system = case.system
+    system = case.controller_model
     if kind == "none" or case.delay == 0:
         return None
     h = float(case["simulation"]["step"]) if h is None else float(h)
+    filt = design_filter(case)
     if kind == "continuous":
-        filt = pr.design_continuous_filter(case.delay, p["tau_f"], p["resonances"])
         # phi is discretised with a first-order hold: with the default zero-order hold the
         # cancellation 1 - phi e^{-s tau} = 0 at the undamped resonance is only O(h) exact,
         # which leaves a persistent oscillation of amplitude ~h (0.01 in Test case I at
         # h = 0.01 s; 5e-5 with the first-order hold).
         return pr.ContinuousFSP(system, case.delay, filt, p["delta"], h, hold="foh")
     if kind == "discrete":
-        Ts = float(p["Ts"])
-        l = pr.delay_steps(case.delay, Ts, "plant.delay", "predictor.Ts")
-        filt = pr.design_discrete_filter(pr.poles_to_cancel(system, Ts), l, p["a"], Ts=Ts)
-        return pr.DiscreteFSP(system, case.delay, filt, Ts)
+        return pr.DiscreteFSP(system, case.delay, filt, float(p["Ts"]))
     raise CaseFileError(f"unknown predictor kind {kind!r}")  # pragma: no cover
 
 
@@ -109,7 +107,7 @@ def build_estimator(case: Case, Ts: float, *, initial: dict[str, Any] | None = N
     l0 = np.zeros(m) if l0 is None else l0
     if kind == "uio":
         return UIOEstimator.from_system(
-            case.system, case.delay, Ts, c["gain_right"], c["gain_left"], r0, l0
+            case.controller_model, case.delay, Ts, c["gain_right"], c["gain_left"], r0, l0
         )
     if kind == "reference15":
         return Reference15Estimator(Ts, c["gain_right"], c["gain_left"], r0, l0)

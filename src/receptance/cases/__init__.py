@@ -335,6 +335,25 @@ class Case:
         return cached.model
 
     @property
+    def controller_model(self) -> SecondOrderSystem:
+        """The nominal model the runtime blocks (predictor, UIO) use.
+
+        The measured model's equivalent ``M, C, K`` when ``plant.frf`` is given (so the whole
+        controller comes from measured data), else the plant.
+        """
+        model = self.measured_model
+        if model is None:
+            return self.system
+        cached = self._cache.get("controller_model")
+        if cached is None:
+            try:
+                cached = model.to_system()
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf: {exc}") from None
+            self._cache["controller_model"] = cached
+        return cached
+
+    @property
     def design_model(self) -> Any:
         """What the gains and predictor are designed from: the measured model, else the plant."""
         model = self.measured_model
