@@ -268,3 +268,19 @@ def test_callable_without_eigen_data(sys1):
 def test_complete_conjugates():
     np.testing.assert_allclose(complete_conjugates([-1 + 1j, -2.0]), [-1 + 1j, -1 - 1j, -2.0])
     np.testing.assert_allclose(complete_conjugates([-1 + 1j, -1 - 1j]), [-1 + 1j, -1 - 1j])
+
+
+@given(st.integers(0, 10_000), st.integers(2, 4), st.integers(2, 3))
+@settings(max_examples=30, deadline=None)
+def test_full_assignment_multi_input(seed, n, m):
+    system = random_system(seed, n, m, True)
+    rng = np.random.default_rng(seed + 1)
+    targets = [complex(-1 - k, 1 + 0.7 * k) for k in range(n)]
+    alpha = rng.normal(size=(n, system.m)) + 0.5
+    try:
+        d = full_assignment(system, targets, alpha=alpha)
+    except DesignError:
+        assume(False)
+    assume(d.condition_number < 1e8)
+    cl = closed_loop_poles(system, d.F, d.G)
+    assert nearest_rel(cl, complete_conjugates(targets)) < 1e-8

@@ -528,8 +528,9 @@ def full_assignment(
     poles : sequence of complex
         The 2n targets; a complex value without its conjugate brings it.
     alpha : array_like, optional
-        One vector of length m per target (after conjugate completion the
-        conjugate target uses the conjugate vector). Default all ones.
+        Multi-input: one vector of length m per given target (eq. 2.31; the closed-loop
+        eigenvector is ``H(mu) B alpha``, and the conjugate target uses the conjugate
+        vector); each target then gives m equations, 2mn in all. Default all ones.
     delay : float
         Input delay: the targets are then roots of the delayed characteristic
         equation (which has infinitely many other roots; check them with
@@ -571,11 +572,6 @@ def full_assignment(
         a = alphas[i]
         w = _input_receptance(model, mu) @ a
         blocks.append((mu, _assign_rows(w, mu, n, m), a * np.exp(mu * delay), "target"))
-    if m > 1:
-        raise DesignError(
-            "full assignment with m > 1 inputs has 2mn unknowns but only 2n poles; "
-            "use partial assignment with alpha vectors, or a single input"
-        )
     F, G, cond, res = _solve_real(blocks, n, m)
     tres = np.array([_target_residual(model, F, G, mu, delay) for mu in targets_arr])
     try:
