@@ -167,3 +167,19 @@ def test_sweep_json_and_resume(capsys, tmp_path):
 def test_sweep_bad_spec(capsys):
     code, _, err = run_cli(capsys, "sweep", "case1", "--grid", "plant.delay=1:2")
     assert code == 2 and err.startswith("error: ")
+
+
+def test_frf_identify_command(capsys, tmp_path):
+    from receptance.cases import load_case
+    from receptance.frf import synthetic_frf, write_frf_csv
+
+    true = load_case("case3").system
+    write_frf_csv(synthetic_frf(true, 0.2, 10.0, 0.01, noise=0.01, seed=2), tmp_path / "h.csv")
+    d = json.loads(run_ok(capsys, "frf", str(tmp_path / "h.csv"), "--json",
+                          "--plot", str(tmp_path / "p")))
+    poles = np.array([complex(*p) for p in d["poles"]])
+    for lam in true.poles[::2]:
+        assert np.min(np.abs(poles - lam)) / abs(lam) < 0.005
+    assert (tmp_path / "p" / "fit.png").is_file()
+    code, _, err = run_cli(capsys, "frf", str(tmp_path / "missing.csv"))
+    assert code == 2 and err.startswith("error: ")

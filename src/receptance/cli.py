@@ -291,6 +291,63 @@ def sweep(
 
 
 @app.command()
+def frf(
+    path: Annotated[str, typer.Argument(help="Measured FRFs: .csv or .uff/.unv (dataset 58).")],
+    n_modes: Annotated[
+        int | None, typer.Option("--n-modes", help="Modes to keep (default: automatic).")
+    ] = None,
+    plot: Annotated[
+        str | None,
+        typer.Option("--plot", help="Folder for the fit and stabilisation figures (PNG)."),
+    ] = None,
+    json_: JsonOption = False,
+) -> None:
+    """Identify a modal model from measured FRFs (pLSCF) and report its poles and fit."""
+    from receptance.frf import identify, read_frf
+
+    fit = _guard(lambda: identify(_guard(lambda: read_frf(path)), n_modes=n_modes))
+    model = fit.model
+    written = []
+    if plot:
+        from pathlib import Path
+
+        import matplotlib.pyplot as plt
+
+        from receptance.plots.frf import plot_fit, plot_stabilisation
+
+        folder = Path(plot)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, fig in (("fit", plot_fit(fit)), ("stabilisation", plot_stabilisation(fit))):
+            target = folder / f"{name}.png"
+            fig.savefig(target, dpi=110)
+            plt.close(fig)
+            written.append(target)
+    if json_:
+        poles = np.asarray(model.poles)
+        typer.echo(
+            json.dumps(
+                {
+                    "poles": [[float(p.real), float(p.imag)] for p in poles],
+                    "n": model.n,
+                    "m": model.m,
+                    "fit_error": [float(e) for e in np.ravel(fit.fit_error)],
+                }
+            )
+        )
+        return
+    typer.echo(repr(model))
+    for lam in np.asarray(model.poles):
+        wn = abs(lam)
+        typer.echo(
+            f"  {wn / (2 * np.pi):10.5f} Hz  zeta = {-lam.real / wn:.5f}  "
+            f"lambda = {_fmt_c(lam)}"
+        )
+    typer.echo(f"worst channel fit error {100 * float(np.max(fit.fit_error)):.3g} %")
+    for target in written:
+        typer.echo(f"wrote {target}")
+
+
+@app.command()
 def simulate(
     case: CaseArg,
     json_: JsonOption = False,
