@@ -72,36 +72,16 @@ def cases() -> None:
 @app.command()
 def show(case: CaseArg, set_: SetOption = None) -> None:
     """Print a case's TOML (a starting point for your own case file)."""
-    from receptance.cases import builtin_names, builtin_text, load_case
+    from receptance.cases import builtin_names, builtin_text, load_case, to_toml
 
     def run() -> None:
         loaded = load_case(case, set_ or [])
         if case in builtin_names() and not set_:
             typer.echo(builtin_text(case), nl=False)
         else:
-            typer.echo(_to_toml(loaded.raw), nl=False)
+            typer.echo(to_toml(loaded.raw), nl=False)
 
     _guard(run)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return repr(v)
-
-
-def _to_toml(raw: dict[str, Any], prefix: str = "") -> str:
-    lines = [f"{k} = {_toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
-    text = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in raw.items():
-        if isinstance(v, dict):
-            name = f"{prefix}.{k}" if prefix else k
-            text += f"\n[{name}]\n" + _to_toml(v, name)
-    return text
 
 
 @app.command()

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.cases import SCHEMA, Case, parse_case
+from receptance.cases import SCHEMA, Case, parse_case, to_toml, toml_value
 from receptance.errors import CaseFileError, ReceptanceError
 from receptance.sweep_eval import SimulationEvaluator, TheoryEvaluator, get_evaluator
 from receptance.sweep_spec import Scenarios, make_scenarios
@@ -41,36 +41,6 @@ __all__ = [
 ]
 
 _FORMAT = 1
-
-
-# --------------------------------------------------------------------------- TOML text
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return repr(f)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise CaseFileError(f"cannot write {type(v).__name__} {v!r} as a TOML value")
-
-
-def _to_toml(raw: dict[str, Any], prefix: str = "") -> str:
-    lines = [f"{k} = {_toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
-    text = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in raw.items():
-        if isinstance(v, dict):
-            name = f"{prefix}.{k}" if prefix else k
-            text += f"\n[{name}]\n" + _to_toml(v, name)
-    return text
 
 
 def _get(raw: dict[str, Any], key: str) -> Any:
@@ -162,7 +132,7 @@ def plan_batches(
     batches: list[Batch] = []
     for g, (values, ids) in enumerate(groups.items()):
         design = tuple(
-            f"{k}={_toml_value(_expanded(case, k, v))}"
+            f"{k}={toml_value(_expanded(case, k, v))}"
             for k, v in zip(design_keys, values, strict=True)
         )
         for start in range(0, len(ids), batch_size):
@@ -618,7 +588,7 @@ def run_sweep(
     n = len(scen)
     if batch_size is None:
         batch_size = int(min(256, max(16, math.ceil(n / 8))))
-    text = _to_toml(case.raw)
+    text = to_toml(case.raw)
     batch_keys = tuple(ev.batch_keys)
     batches = plan_batches(case, scen, batch_keys, int(batch_size))
     # validate every group's case (and the extreme per-scenario values) before starting
@@ -746,7 +716,7 @@ def _check_extremes(case: Case, text: str, scen: Scenarios, batch_keys: tuple[st
         if not vals or not isinstance(vals[0], (int, float)):
             continue
         for v in (min(vals), max(vals)):
-            item = f"{key}={_toml_value(_expanded(case, key, v))}"
+            item = f"{key}={toml_value(_expanded(case, key, v))}"
             try:
                 parse_case(text, case.source, [item])
             except CaseFileError as exc:

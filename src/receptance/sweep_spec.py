@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from receptance.build import BATCH_KEYS
 from receptance.cases import SCHEMA, Case
 from receptance.errors import CaseFileError
 
@@ -44,21 +45,8 @@ __all__ = [
 ]
 
 #: Keys that change only the *true plant* (and the initial state): scenarios that differ only
-#: in these run as one vectorised batch with the same controller. Mirrors
-#: ``receptance.build.BATCH_KEYS`` where that module is available.
-DEFAULT_PLANT_KEYS: tuple[str, ...] = (
-    "plant.dead_zone.right",
-    "plant.dead_zone.left",
-    "compensation.initial_right",
-    "compensation.initial_left",
-    "simulation.model_error.alpha_M",
-    "simulation.model_error.alpha_C",
-    "simulation.model_error.alpha_K",
-    "simulation.model_error.alpha_tau",
-    "simulation.noise.seed",
-    "simulation.x0",
-    "simulation.xdot0",
-)
+#: in these run as one vectorised batch with the same controller.
+DEFAULT_PLANT_KEYS: tuple[str, ...] = tuple(BATCH_KEYS)
 
 _GRID_HELP = (
     "expected KEY=START:STOP:COUNT (COUNT >= 1 evenly spaced values, ends included, e.g. "

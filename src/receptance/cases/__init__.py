@@ -9,6 +9,8 @@ The format is documented in ``docs/case-files.md``.
 from __future__ import annotations
 
 import copy
+import json
+import math
 import sys
 from dataclasses import dataclass, field
 from importlib import resources
@@ -33,6 +35,8 @@ __all__ = [
     "builtin_text",
     "load_case",
     "parse_case",
+    "to_toml",
+    "toml_value",
 ]
 
 # kind names: "str", "float", "int", "bool", "vector", "matrix", "complex_list",
@@ -504,6 +508,37 @@ def parse_case(text: str, source: str = "<string>", overrides: list[str] | tuple
     )
     _check_consistency(case)
     return case
+
+
+def toml_value(v: Any) -> str:
+    """One value as TOML text (numbers, booleans, strings, lists/arrays)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        if math.isnan(f):
+            return "nan"
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return repr(f)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise CaseFileError(f"cannot write {type(v).__name__} {v!r} as a TOML value")
+
+
+def to_toml(raw: dict[str, Any], prefix: str = "") -> str:
+    """A raw case dict (``Case.raw``) as TOML text that :func:`parse_case` reads back."""
+    lines = [f"{k} = {toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
+    text = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in raw.items():
+        if isinstance(v, dict):
+            name = f"{prefix}.{k}" if prefix else k
+            text += f"\n[{name}]\n" + to_toml(v, name)
+    return text
 
 
 def apply_override(raw: dict[str, Any], item: str) -> None:
