@@ -125,8 +125,39 @@ def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> 
         worst = max(r.s.real for r in result.delayed_roots)
         verdict = "UNSTABLE" if worst > 0 else "stable"
         con.print(f"without a predictor the delayed loop is {verdict} (max Re = {worst:.4g})")
-    for key, value in result.extras.items():
-        con.print(f"{key}: {json.dumps(value)}")
+    filt = result.extras.get("predictor")
+    if filt is not None:
+        var = filt["domain"]
+        con.print(
+            f"FSP filter phi({var}) = ({_poly(filt['num'], var)}) / ({_poly(filt['den'], var)})"
+        )
+        res = filt.get("residuals", {})
+        interp = res.get("interpolation", [])
+        con.print(
+            "  interpolation residuals "
+            + (", ".join(f"{r:.1e}" for r in interp) if interp else "(none)")
+            + f", steady-state residual {res.get('dc', float('nan')):.1e}"
+        )
+
+
+def _poly(coeffs: list[float], var: str) -> str:
+    """Coefficients (highest power first) as ``a s^2 + b s + c``."""
+    deg = len(coeffs) - 1
+    terms = []
+    for k, c in enumerate(coeffs):
+        p = deg - k
+        if c == 0:
+            continue
+        mono = "" if p == 0 else (var if p == 1 else f"{var}^{p}")
+        mag = abs(c)
+        text = f"{mag:.6g}" if (mag != 1 or p == 0) else ""
+        body = f"{text} {mono}".strip()
+        sign = "-" if c < 0 else "+"
+        terms.append((sign, body))
+    if not terms:
+        return "0"
+    first = ("-" if terms[0][0] == "-" else "") + terms[0][1]
+    return " ".join([first] + [f"{sg} {b}" for sg, b in terms[1:]])
 
 
 @app.command()

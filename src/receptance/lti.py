@@ -115,6 +115,15 @@ def foh_matrices(A: Any, B: Any, h: float) -> tuple[np.ndarray, np.ndarray, np.n
     For ``u(t) = u[k] + (u[k+1] - u[k]) (t - k h)/h`` on ``[k h, (k+1) h]``,
     ``x[k+1] = Ad x[k] + G0 u[k] + G1 (u[k+1] - u[k])``.
 
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+        Continuous state matrix.
+    B : array_like, shape (N, p)
+        Continuous input matrix.
+    h : float
+        Step [s], > 0.
+
     Returns
     -------
     Ad, G0, G1 : ndarray

@@ -147,6 +147,22 @@ def write_report(
 ) -> Path:
     """Write ``report.html`` (or ``path``); figures must already be in its folder.
 
+    Parameters
+    ----------
+    path : str or Path
+        The HTML file to write.
+    title : str
+        Report title.
+    sections : list of Section
+        The content.
+    intro : str
+        Optional opening paragraph.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     ReportError

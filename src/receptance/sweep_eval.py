@@ -60,6 +60,21 @@ def run_metrics(
 ) -> dict[str, np.ndarray]:
     """Reduce recorded runs ``(T, batch, width)`` to per-scenario metrics.
 
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        Recorded times [s].
+    x, xdot, u_hat : ndarray, shape (T, batch, width)
+        Recorded displacements, velocities and controls.
+    diverged, diverged_at : ndarray, shape (batch,)
+        Divergence flags and times (NaN when not diverged).
+    growth_tol : float
+        Largest tail growth rate [1/s] still counted as stable.
+    settle_fraction : float
+        Band (fraction of the peak) for the settling time.
+    bounded_ratio : float
+        Tail-to-earlier amplitude ratio above which a run counts as growing.
+
     Returns
     -------
     dict

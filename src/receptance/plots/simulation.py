@@ -108,7 +108,15 @@ def save_run(
 ) -> list[Path]:
     """Write ``run.npz``, ``metrics.json`` and the PNG figures into ``out_dir``.
 
-    ``dof_units`` and ``input_units`` label the axes (see :func:`plot_run`).
+    Parameters
+    ----------
+    result : Result
+    out_dir : str or Path
+        Folder (created if needed).
+    scenario : int
+        Which scenario of a batch is drawn.
+    dof_units, input_units : list of str, optional
+        Axis units (see :func:`plot_run`).
 
     Returns
     -------

@@ -166,6 +166,14 @@ def sweep_figures(
 ) -> tuple[list[Path], dict[str, Any]]:
     """The figures that suit ``result`` (maps, marginals or histograms) and its summary.
 
+    Parameters
+    ----------
+    result : SweepResult
+    outdir : str or Path
+        Folder for the PNG files (created if needed).
+    metrics : tuple of str
+        Metric columns to draw.
+
     Returns
     -------
     paths : list of Path
