@@ -1,0 +1,605 @@
+"""Figures of the studies of a case: several scenarios on shared axes (floor 5).
+
+Every function takes :class:`~receptance.result.Result` objects (one scenario each, e.g.
+``result.scenario(b)``) with their labels and returns a :class:`matplotlib.figure.Figure`
+built without pyplot (headless, nothing global changes). :func:`save_figure` writes PNG
+(and SVG on request).
+
+* :func:`plot_time_comparison` -- displacements and/or velocities of several scenarios,
+  overlaid or in panels (A), (B), ... (Figs. 4.2-4.7, 4.11-4.15, 4.17, 4.19, 4.22, ...).
+* :func:`plot_phase_portrait` -- ``x_i`` against ``x'_i`` (Figs. 4.20, 4.23).
+* :func:`plot_control_effort` -- ``v`` against ``u_bar`` (Figs. 4.10, 4.24, 4.45 A, 4.46).
+* :func:`plot_estimates` -- break-point estimates with the true values as reference lines
+  (Figs. 4.8, 4.18, 4.21, 4.29, 4.32, ...).
+* :func:`plot_omega` -- the observer signal ``omega`` (Figs. 4.9, 4.25, 4.45 B).
+* :func:`plot_response_and_control` -- displacement (A) and control effort (B) (Figs. 4.31,
+  4.34, 4.35).
+* :func:`plot_noise` -- sensor-noise signals (Fig. 4.16).
+* :func:`plot_nyquist_pair` and :func:`plot_limit_cycle_run` -- the describing-function
+  analysis of Test case IV (Figs. 4.40, 4.41), reusing :mod:`receptance.plots.deadzone`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from receptance.result import Result
+
+__all__ = [
+    "Units",
+    "plot_control_and_omega",
+    "plot_control_effort",
+    "plot_estimates",
+    "plot_limit_cycle_run",
+    "plot_noise",
+    "plot_nyquist_pair",
+    "plot_omega",
+    "plot_phase_portrait",
+    "plot_response_and_control",
+    "plot_time_comparison",
+    "save_figure",
+]
+
+_LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+_STYLES = ("-", "--", "-.", ":")
+_WIDTH = 7.4  # inches; 100 dpi -> 740 px
+
+
+@dataclass(frozen=True)
+class Units:
+    """Units for axis labels.
+
+    Attributes
+    ----------
+    dof : list of str
+        Unit of each displacement (``"m"``, ``"rad"``, ``"in"``); empty strings for none.
+    control : str
+        Unit of ``v`` and ``u_bar`` (``"N"``, ``"N·m"``, ``"pdl"``).
+    note : str
+        Free text shown under the figures (e.g. the ``plant.units`` of a user's case).
+    """
+
+    dof: list[str] = field(default_factory=list)
+    control: str = ""
+    note: str = ""
+
+    def x(self, i: int) -> str:
+        """Unit of ``x_i`` (0-based), ``""`` if unknown."""
+        return self.dof[i] if i < len(self.dof) else ""
+
+    def xdot(self, i: int) -> str:
+        """Unit of ``x'_i``."""
+        u = self.x(i)
+        return f"{u}/s" if u else ""
+
+
+def _br(unit: str) -> str:
+    return f" [{unit}]" if unit else ""
+
+
+def _common(units: list[str]) -> str:
+    """One unit when all agree, else the distinct ones joined (``"in, rad"``)."""
+    seen = [u for i, u in enumerate(units) if u and u not in units[:i]]
+    return ", ".join(seen)
+
+
+def _valid(r: Result) -> np.ndarray:
+    """Mask of the recorded instants before a divergence (the engine freezes the state)."""
+    if r.diverged[0] and np.isfinite(r.diverged_at[0]):
+        return r.t <= r.diverged_at[0]
+    return np.ones(r.t.shape, dtype=bool)
+
+
+def _mark_divergence(ax: Axes, r: Result) -> None:
+    if r.diverged[0]:
+        ax.axvline(r.diverged_at[0], color="red", lw=0.8, ls=":")
+        ax.annotate(f"diverged at t = {r.diverged_at[0]:.4g} s", (0.02, 0.92),
+                    xycoords="axes fraction", color="red", fontsize=8, va="top")
+
+
+def _finish(fig: Figure, title: str, units: Units | None) -> Figure:
+    if title:
+        fig.suptitle(title, fontsize=11)
+    if units is not None and units.note:
+        fig.text(0.01, 0.003, f"units: {units.note}", fontsize=7, color="0.35")
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def _grid(rows: int, cols: int, height: float = 2.5) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(_WIDTH if cols == 1 else max(_WIDTH, 4.2 * cols), 0.7 + height * rows),
+                 layout="constrained")
+    axes = np.atleast_2d(np.asarray(fig.subplots(rows, cols, squeeze=False, sharex="col")))
+    return fig, axes
+
+
+def _check(results: Sequence[Result], labels: Sequence[str]) -> None:
+    if not results:
+        raise ValueError("give at least one result")
+    if len(labels) != len(results):
+        raise ValueError(f"{len(results)} results but {len(labels)} labels")
+
+
+def _series(r: Result, signal: str) -> np.ndarray:
+    return getattr(r, signal)[:, 0, :]
+
+
+def plot_time_comparison(
+    results: Sequence[Result],
+    labels: Sequence[str],
+    *,
+    signals: Sequence[str] = ("x", "xdot"),
+    layout: str = "overlay",
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Displacements and/or velocities of several scenarios.
+
+    Parameters
+    ----------
+    results : sequence of Result
+        One scenario each.
+    labels : sequence of str
+        Legend (``"overlay"``) or panel titles (``"panels"``).
+    signals : sequence of {"x", "xdot"}
+        One row of axes per signal.
+    layout : {"overlay", "panels"}
+        ``"overlay"``: every scenario on the same axes (colour per scenario, line style per
+        degree of freedom); ``"panels"``: one column per scenario, (A), (B), ..., y shared
+        per row.
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check(results, labels)
+    if layout not in ("overlay", "panels"):
+        raise ValueError(f"layout must be 'overlay' or 'panels', got {layout!r}")
+    units = units or Units()
+    cols = len(results) if layout == "panels" else 1
+    fig, axes = _grid(len(signals), cols)
+    n = results[0].n
+    for row, sig in enumerate(signals):
+        name = "x" if sig == "x" else "x'"
+        unit = _common([units.x(i) if sig == "x" else units.xdot(i) for i in range(n)])
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            ax = axes[row, k if layout == "panels" else 0]
+            ok = _valid(r)
+            y = _series(r, sig)
+            for i in range(n):
+                if layout == "panels":
+                    kw: dict[str, Any] = {"color": f"C{i}", "label": f"{name}{i + 1}"}
+                else:
+                    kw = {"color": f"C{k}", "ls": _STYLES[i % len(_STYLES)],
+                          "label": f"{name}{i + 1}, {lab}" if len(results) > 1 else
+                          f"{name}{i + 1}"}
+                ax.plot(r.t[ok], y[ok, i], lw=1.1, **kw)
+            _mark_divergence(ax, r)
+            ax.set_ylabel(f"{'displacement' if sig == 'x' else 'velocity'}{_br(unit)}")
+            if layout == "panels" and row == 0:
+                ax.set_title(f"({_LETTERS[k]}) {lab}", fontsize=9)
+            if row == len(signals) - 1:
+                ax.set_xlabel("t [s]")
+            ax.legend(loc="upper right", fontsize=7, ncol=2 if layout == "overlay" else 1)
+        if layout == "panels" and len(results) > 1:
+            lo = min(ax.get_ylim()[0] for ax in axes[row])
+            hi = max(ax.get_ylim()[1] for ax in axes[row])
+            for ax in axes[row]:
+                ax.set_ylim(lo, hi)
+    return _finish(fig, title, units)
+
+
+def plot_phase_portrait(
+    results: Sequence[Result],
+    labels: Sequence[str],
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Phase portrait ``x_i`` against ``x'_i``, one subplot per degree of freedom.
+
+    The start of each trajectory is marked with a circle, its end with a cross.
+
+    Parameters
+    ----------
+    results : sequence of Result
+    labels : sequence of str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check(results, labels)
+    units = units or Units()
+    n = results[0].n
+    fig = Figure(figsize=(max(_WIDTH, 3.8 * n), 4.0), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, n))
+    for i, ax in enumerate(axes):
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            ok = _valid(r)
+            x, xd = r.x[ok, 0, i], r.xdot[ok, 0, i]
+            ax.plot(x, xd, color=f"C{k}", lw=0.9, label=lab)
+            ax.plot(x[:1], xd[:1], "o", color=f"C{k}", ms=5)
+            ax.plot(x[-1:], xd[-1:], "x", color=f"C{k}", ms=7, mew=1.6)
+        ax.set_xlabel(f"x{i + 1}{_br(units.x(i))}")
+        ax.set_ylabel(f"x'{i + 1}{_br(units.xdot(i))}")
+        ax.set_title(f"DOF {i + 1} (o start, x end)", fontsize=9)
+        ax.legend(loc="upper right", fontsize=7)
+    return _finish(fig, title, units)
+
+
+def plot_control_effort(
+    results: Sequence[Result],
+    labels: Sequence[str],
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Virtual control ``v`` and dead-zone output ``u_bar``; one panel per scenario.
+
+    Rows are inputs, columns scenarios (A), (B), ...
+
+    Parameters
+    ----------
+    results : sequence of Result
+    labels : sequence of str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check(results, labels)
+    units = units or Units()
+    m = results[0].m
+    fig, axes = _grid(m, len(results))
+    for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+        ok = _valid(r)
+        for i in range(m):
+            ax = axes[i, k]
+            ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.1, label=f"v{i + 1}")
+            ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--",
+                    label=f"u_bar{i + 1}")
+            ax.set_ylabel(f"control {i + 1}{_br(units.control)}")
+            ax.legend(loc="upper right", fontsize=7)
+            _mark_divergence(ax, r)
+            if i == 0 and len(results) > 1:
+                ax.set_title(f"({_LETTERS[k]}) {lab}", fontsize=9)
+            elif i == 0:
+                ax.set_title(lab, fontsize=9)
+            if i == m - 1:
+                ax.set_xlabel("t [s]")
+    return _finish(fig, title, units)
+
+
+def plot_estimates(
+    results: Sequence[Result],
+    labels: Sequence[str],
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Break-point estimates of every input, with the true values as dotted lines.
+
+    Parameters
+    ----------
+    results : sequence of Result
+        Scenarios overlaid (colour per scenario; solid ``b_r``, dashed ``b_l``).
+    labels : sequence of str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check(results, labels)
+    units = units or Units()
+    m = results[0].m
+    fig, axes = _grid(m, 1, height=3.0)
+    for i in range(m):
+        ax = axes[i, 0]
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            ok = _valid(r)
+            suffix = f", {lab}" if len(results) > 1 else ""
+            ax.plot(r.t[ok], r.right[ok, 0, i], color=f"C{k}", lw=1.2,
+                    label=f"b_r{i + 1} estimate{suffix}")
+            ax.plot(r.t[ok], r.left[ok, 0, i], color=f"C{k}", lw=1.2, ls="--",
+                    label=f"b_l{i + 1} estimate{suffix}")
+        r0 = results[0]
+        for val, name in ((r0.true_right[0, i], "b_r"), (r0.true_left[0, i], "b_l")):
+            ax.axhline(val, color="k", lw=0.8, ls=":")
+            ax.annotate(f"true {name}{i + 1} = {val:g}", (1.0, val), xycoords=("axes fraction",
+                        "data"), xytext=(-4, 3), textcoords="offset points", ha="right",
+                        fontsize=7)
+        ax.set_ylabel(f"break point (magnitude){_br(units.control)}")
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
+        if m > 1:
+            ax.set_title(f"input {i + 1}", fontsize=9)
+    axes[-1, 0].set_xlabel("t [s]")
+    return _finish(fig, title, units)
+
+
+def plot_omega(
+    results: Sequence[Result],
+    labels: Sequence[str],
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Observer signal ``omega_i`` (``u_bar - v`` seen by the UIO), one row per input.
+
+    Parameters
+    ----------
+    results : sequence of Result
+    labels : sequence of str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _check(results, labels)
+    units = units or Units()
+    m = results[0].m
+    fig, axes = _grid(m, 1)
+    for i in range(m):
+        ax = axes[i, 0]
+        for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
+            ok = _valid(r)
+            ax.plot(r.t[ok], r.omega[ok, 0, i], color=f"C{k}", lw=0.9,
+                    label=f"omega{i + 1}" + (f", {lab}" if len(results) > 1 else ""))
+        ax.set_ylabel(f"omega{i + 1}{_br(units.control)}")
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("t [s]")
+    return _finish(fig, title, units)
+
+
+def plot_response_and_control(
+    result: Result,
+    label: str = "",
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """(A) displacements and (B) control effort ``v``, ``u_bar`` of one scenario.
+
+    Parameters
+    ----------
+    result : Result
+    label : str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    units = units or Units()
+    r = result
+    fig, axes = _grid(2, 1)
+    ok = _valid(r)
+    ax = axes[0, 0]
+    for i in range(r.n):
+        ax.plot(r.t[ok], r.x[ok, 0, i], color=f"C{i}", lw=1.1, label=f"x{i + 1}")
+    ax.set_ylabel(f"(A) displacement{_br(_common([units.x(i) for i in range(r.n)]))}")
+    ax.legend(loc="upper right", fontsize=7)
+    _mark_divergence(ax, r)
+    if label:
+        ax.set_title(label, fontsize=9)
+    ax = axes[1, 0]
+    for i in range(r.m):
+        ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.0, label=f"v{i + 1}")
+        ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--", label=f"u_bar{i + 1}")
+    ax.set_ylabel(f"(B) control effort{_br(units.control)}")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right", fontsize=7)
+    return _finish(fig, title, units)
+
+
+def plot_control_and_omega(
+    result: Result,
+    label: str = "",
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """(A) control effort ``v``, ``u_bar`` and (B) observer signal ``omega`` (Fig. 4.45).
+
+    Parameters
+    ----------
+    result : Result
+    label : str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    units = units or Units()
+    r = result
+    fig, axes = _grid(2, 1)
+    ok = _valid(r)
+    ax = axes[0, 0]
+    for i in range(r.m):
+        ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.0, label=f"v{i + 1}")
+        ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--", label=f"u_bar{i + 1}")
+    ax.set_ylabel(f"(A) control effort{_br(units.control)}")
+    ax.legend(loc="upper right", fontsize=7)
+    _mark_divergence(ax, r)
+    if label:
+        ax.set_title(label, fontsize=9)
+    ax = axes[1, 0]
+    for i in range(r.m):
+        ax.plot(r.t[ok], r.omega[ok, 0, i], color=f"C{i + 2}", lw=0.9, label=f"omega{i + 1}")
+    ax.set_ylabel(f"(B) omega{_br(units.control)}")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right", fontsize=7)
+    return _finish(fig, title, units)
+
+
+def plot_noise(
+    t: np.ndarray,
+    noise: np.ndarray,
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """Sensor-noise signals added to every displacement (top) and velocity (bottom).
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        Instants [s] (the noise is held between them).
+    noise : ndarray, shape (T, 2n)
+        Noise on ``[x; x']``.
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    units = units or Units()
+    t = np.asarray(t, dtype=float)
+    noise = np.asarray(noise, dtype=float)
+    n = noise.shape[1] // 2
+    fig, axes = _grid(2, 1)
+    for row, (name, off) in enumerate((("x", 0), ("x'", n))):
+        ax = axes[row, 0]
+        for i in range(n):
+            ax.step(t, noise[:, off + i], where="post", lw=0.7, color=f"C{i}",
+                    label=f"noise on {name}{i + 1}")
+        unit = _common([units.x(i) if row == 0 else units.xdot(i) for i in range(n)])
+        ax.set_ylabel(f"noise{_br(unit)}")
+        ax.legend(loc="upper right", fontsize=7, ncol=n)
+    axes[-1, 0].set_xlabel("t [s]")
+    return _finish(fig, title, units)
+
+
+def plot_nyquist_pair(analyses: Sequence[Any], *, title: str = "") -> Figure:
+    """Nyquist diagrams with ``-1/N(A)`` of several loops side by side (Fig. 4.40).
+
+    Parameters
+    ----------
+    analyses : sequence of LimitCycleAnalysis
+        E.g. the delay-free loop (the dissertation's) and the predictor loop (ERRATA E16).
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from receptance.plots.deadzone import plot_nyquist
+
+    fig = Figure(figsize=(6.2 * len(analyses), 5.2), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(analyses)))
+    for ax, a in zip(axes, analyses, strict=False):
+        plot_nyquist(a, ax=ax)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return fig
+
+
+def _limit_cycle_amplitude(analysis: Any) -> float | None:
+    stable = [lc for lc in analysis.limit_cycles if lc.stable]
+    return float(stable[0].amplitude) if stable else None
+
+
+def plot_limit_cycle_run(
+    result: Result,
+    analyses: Sequence[Any],
+    analysis_labels: Sequence[str],
+    *,
+    units: Units | None = None,
+    title: str = "",
+) -> Figure:
+    """(A) ``v(t)`` of an uncompensated run with the predicted amplitudes; (B) ``N(A)``.
+
+    Like Fig. 4.41: the steady oscillation of ``v`` against the amplitude read from the
+    describing function of the dead zone.
+
+    Parameters
+    ----------
+    result : Result
+        One scenario (dead zone, no compensation).
+    analyses : sequence of LimitCycleAnalysis
+        The first one's ``N(A)`` is drawn in (B); all stable amplitudes are marked in (A).
+    analysis_labels : sequence of str
+    units : Units, optional
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from receptance.plots.deadzone import plot_describing_function
+
+    units = units or Units()
+    fig = Figure(figsize=(12.0, 4.6), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    r = result
+    ok = _valid(r)
+    ax1.plot(r.t[ok], r.v[ok, 0, 0], color="C0", lw=0.9, label="v (simulated)")
+    for k, (a, lab) in enumerate(zip(analyses, analysis_labels, strict=True)):
+        amp = _limit_cycle_amplitude(a)
+        if amp is None:
+            continue
+        for sgn in (1, -1):
+            ax1.axhline(sgn * amp, color=f"C{k + 2}", ls="--", lw=1.0,
+                        label=f"DF amplitude {amp:.3g}, {lab}" if sgn > 0 else None)
+    ax1.set_xlabel("t [s]")
+    ax1.set_ylabel(f"(A) control effort v{_br(units.control)}")
+    ax1.legend(loc="lower right", fontsize=7)
+    if analyses:
+        plot_describing_function(analyses[0], ax=ax2, amplitude_unit=units.control)
+        ax2.set_title(f"(B) {ax2.get_title()}", fontsize=9)
+    else:
+        ax2.set_axis_off()
+    return _finish(fig, title, units)
+
+
+def save_figure(
+    fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png",), dpi: int = 100
+) -> list[Path]:
+    """Write ``fig`` as ``path`` with each suffix in ``formats`` (``"png"``, ``"svg"``).
+
+    Parameters
+    ----------
+    fig : Figure
+    path : path-like
+        File name; its suffix is replaced by each format.
+    formats : sequence of str
+    dpi : int
+        Resolution of raster formats.
+
+    Returns
+    -------
+    list of Path
+        The files written, in the order of ``formats``.
+    """
+    out = []
+    base = Path(path)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    for fmt in formats:
+        if fmt not in ("png", "svg", "pdf"):
+            raise ValueError(f"figure format must be png, svg or pdf, got {fmt!r}")
+        p = base.with_suffix(f".{fmt}")
+        fig.savefig(p, format=fmt, dpi=dpi)
+        out.append(p)
+    return out
