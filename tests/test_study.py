@@ -156,8 +156,14 @@ def test_printed_vs_computed_agrees_where_errata_say_it_should(summary):
 def test_case1_without_delay_compensation_diverges_and_fsp_does_not(run):
     m = _study(run, "case1", "delay_no_compensation").scenarios[0].metrics
     assert m["diverged"] is True and 0 < m["diverged_at"] < 100
-    for s in _study(run, "case1", "delay_aware_vs_fsp").scenarios:
+    st = _study(run, "case1", "delay_aware_vs_fsp")
+    for s in st.scenarios:
         assert s.metrics["diverged"] is False
+    # Fig. 4.5: the delay-aware design keeps a slow mode (rightmost delayed root -0.0123 +-
+    # 0.998j); started from the true break points it is plain to see against the FSP
+    slow = st.scenario("(C) F2, G2 + [15], initial estimates = true").metrics
+    fsp = st.scenario("(D) FSP + [15], initial estimates = true").metrics
+    assert slow["max_abs_x_last10"] > 1000 * fsp["max_abs_x_last10"]
 
 
 def test_case1_fsp_uio_converges_from_all_three_initial_sets(run):

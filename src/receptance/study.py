@@ -534,6 +534,8 @@ def _case1_studies() -> list[Study]:
     no_delay = {"plant.delay": 0.0, "predictor.kind": "none"}
     initial = [0.0, 1.4, 2.0]
     fsp_uio = "FSP + UIO"
+    delay_aware = {"design.delay_aware": True, "predictor.kind": "none"}
+    exact = {"compensation.initial_right": [0.9], "compensation.initial_left": [0.75]}
     return [
         Study(
             "dead_zone_no_delay", "Dead zone without delay, no compensation",
@@ -561,10 +563,16 @@ def _case1_studies() -> list[Study]:
             t_final=100.0, quick_t_final=100.0),
         Study(
             "delay_aware_vs_fsp", "F2, G2 of [32] against the FSP, both with [15]",
-            (Scenario("(A) F2, G2 (delay-aware [32]) + [15]",
-                      {"design.delay_aware": True, "predictor.kind": "none"}),
-             Scenario("(B) FSP + [15]", {})),
-            (FigureSpec("fig4_05", "4.5", "displacements", layout="panels"),),
+            (Scenario("(A) F2, G2 (delay-aware [32]) + [15]", delay_aware),
+             Scenario("(B) FSP + [15]", {}),
+             Scenario("(C) F2, G2 + [15], initial estimates = true", delay_aware, exact),
+             Scenario("(D) FSP + [15], initial estimates = true", {}, exact)),
+            (FigureSpec("fig4_05", "4.5", "displacements", scenarios=(0, 1), layout="panels"),
+             FigureSpec("delay_aware_vs_fsp_exact", "", "displacements", scenarios=(2, 3),
+                        layout="panels",
+                        caption="our addition: both started from the true break points, so "
+                                "that the adaptation transient does not mask the slow mode "
+                                "of the delay-aware design")),
             claim="Fig. 4.5: the delay-dependent design degrades the response; the FSP keeps "
                   "the delay-free poles.",
             changes={"compensation.kind": "reference15"}, quick_t_final=100.0),

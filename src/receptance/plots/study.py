@@ -90,6 +90,11 @@ def _common(units: list[str]) -> str:
     return ", ".join(seen)
 
 
+def _panel(k: int, label: str) -> str:
+    """Panel title ``(A) label`` unless the label already starts with its own letter."""
+    return label if label.startswith("(") else f"({_LETTERS[k]}) {label}"
+
+
 def _valid(r: Result) -> np.ndarray:
     """Mask of the recorded instants before a divergence (the engine freezes the state)."""
     if r.diverged[0] and np.isfinite(r.diverged_at[0]):
@@ -187,7 +192,7 @@ def plot_time_comparison(
             _mark_divergence(ax, r)
             ax.set_ylabel(f"{'displacement' if sig == 'x' else 'velocity'}{_br(unit)}")
             if layout == "panels" and row == 0:
-                ax.set_title(f"({_LETTERS[k]}) {lab}", fontsize=9)
+                ax.set_title(_panel(k, lab), fontsize=9)
             if row == len(signals) - 1:
                 ax.set_xlabel("t [s]")
             ax.legend(loc="upper right", fontsize=7, ncol=2 if layout == "overlay" else 1)
@@ -277,7 +282,7 @@ def plot_control_effort(
             ax.legend(loc="upper right", fontsize=7)
             _mark_divergence(ax, r)
             if i == 0 and len(results) > 1:
-                ax.set_title(f"({_LETTERS[k]}) {lab}", fontsize=9)
+                ax.set_title(_panel(k, lab), fontsize=9)
             elif i == 0:
                 ax.set_title(lab, fontsize=9)
             if i == m - 1:
@@ -600,6 +605,8 @@ def save_figure(
         if fmt not in ("png", "svg", "pdf"):
             raise ValueError(f"figure format must be png, svg or pdf, got {fmt!r}")
         p = base.with_suffix(f".{fmt}")
-        fig.savefig(p, format=fmt, dpi=dpi)
+        # fast PNG compression: the default level costs a quarter of the drawing time
+        extra = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+        fig.savefig(p, format=fmt, dpi=dpi, **extra)
         out.append(p)
     return out
