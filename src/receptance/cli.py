@@ -359,6 +359,32 @@ def frf(
 
 
 @app.command()
+def run(
+    cases_: Annotated[
+        list[str] | None,
+        typer.Argument(metavar="[CASE]...", help="Built-in names or TOML paths (default: all)."),
+    ] = None,
+    out: Annotated[str, typer.Option(help="Output folder.")] = "receptance-results",
+    quick: Annotated[bool, typer.Option(help="Shorter horizons, for a fast look.")] = False,
+    svg: Annotated[bool, typer.Option(help="Also write every figure as SVG.")] = False,
+    set_: SetOption = None,
+) -> None:
+    """Run every study of the test cases (or your cases): figures, report.html, summary.json."""
+    from receptance.cases import builtin_names, load_case
+    from receptance.study import run_cases
+
+    specs = _guard(lambda: [load_case(c, set_ or []) for c in (cases_ or builtin_names())])
+    summary = _guard(
+        lambda: run_cases(
+            specs, out, quick=quick, progress=True, formats=("png", "svg") if svg else ("png",)
+        )
+    )
+    for err in summary.errors:
+        typer.echo(f"warning: {err}", err=True)
+    typer.echo(summary.line())
+
+
+@app.command()
 def simulate(
     case: CaseArg,
     json_: JsonOption = False,
