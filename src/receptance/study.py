@@ -1441,7 +1441,9 @@ def _mat(a: Any) -> str:
 def _cplx(pairs: Any) -> str:
     out = []
     for re_, im_ in pairs:
-        out.append(f"{re_:.6g}" if abs(im_) < 1e-12 else f"{re_:.6g}{im_:+.6g}j")
+        tiny = 1e-12 * max(1.0, abs(complex(re_, im_)))
+        re_ = 0.0 if abs(re_) < tiny else re_
+        out.append(f"{re_:.6g}" if abs(im_) < tiny else f"{re_:.6g}{im_:+.6g}j")
     return ", ".join(out)
 
 
@@ -1509,7 +1511,7 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
         rows = []
         for loop, a in lcs.items():
             if not a["limit_cycles"]:
-                rows.append([loop, "-", "-", "-", "-", "-", a["note"][:160]])
+                rows.append([loop, "-", "-", "-", "-", "-", a["note"]])
             for lc in a["limit_cycles"]:
                 rows.append([loop, lc["omega"], lc["amplitude"], lc["describing_function"],
                              lc["crossing"][0], lc["stable"], lc["stability_method"]])
