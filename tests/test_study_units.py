@@ -169,3 +169,18 @@ def test_study_figures_headless_and_checked(tmp_path):
     u4 = case_units(load_case("case4"))
     fig = ps.plot_phase_portrait([r], ["r"], units=u4)
     assert fig.axes[0].get_xlabel() == "x1 [in]" and fig.axes[1].get_ylabel() == "x'2 [rad/s]"
+
+
+def test_a_study_that_cannot_run_is_reported_not_raised(tmp_path):
+    text = builtin_text("case1").replace('name = "case1"', 'name = "bad"')
+    text = text.replace("Ts = 0.1", "Ts = 0.3").replace("t_final = 300.0", "t_final = 8.0")
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    run = run_cases([path], tmp_path / "o", quick=True, progress=False)
+    assert len(run.errors) == 4 and all("whole multiple" in e for e in run.errors)
+    assert "4 failed" in run.line() and run.report.is_file()
+    assert "ERROR bad: nominal" in run.report.read_text(encoding="utf-8")
+    data = json.loads(run.summary.read_text(encoding="utf-8"))
+    assert data["errors"] == run.errors
+    assert data["cases"]["bad"]["summary"]["observer"]["delay_steps"] is None
+    assert data["cases"]["bad"]["summary"]["appendix_c"] == []

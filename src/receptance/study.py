@@ -1137,8 +1137,9 @@ def _observer(case: Case) -> dict[str, Any] | None:
     if c["kind"] == "uio":
         d = case.delay / Ts
         zoh = case.system.zoh(Ts)
-        out.update({"delay_steps": int(round(d)), "Ad": zoh.Ad, "Bd": zoh.Bd,
-                    "Bd_pinv": zoh.Bd_pinv})
+        whole = abs(d - round(d)) <= 1e-9 * max(1.0, d)
+        out.update({"delay_steps": int(round(d)) if whole else None, "Ad": zoh.Ad,
+                    "Bd": zoh.Bd, "Bd_pinv": zoh.Bd_pinv})
     return _jsonable(out)
 
 
@@ -1150,7 +1151,10 @@ def _appendix_c(case: Case) -> list[Any]:
     if c["kind"] not in ("uio", "reference15") or c["gain_right"] is None:
         return []
     Ts = controller_period(case)
-    d = int(round(case.delay / Ts)) if c["kind"] == "uio" else 0
+    d = case.delay / Ts if c["kind"] == "uio" else 0.0
+    if abs(d - round(d)) > 1e-9 * max(1.0, d):
+        return []  # the observer cannot be built (the studies report why)
+    d = int(round(d))
     reports = []
     for side in ("right", "left"):
         for i, g in enumerate(np.atleast_1d(c[f"gain_{side}"])):
@@ -1493,7 +1497,7 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
                 ["initial estimates b_r, b_l",
                  f"{_fmt(ob['initial_right'])}, {_fmt(ob['initial_left'])}"]]
         if "Ad" in ob:
-            rows += [["delay in samples d", ob["delay_steps"]], ["Ad", _mat(ob["Ad"])],
+            rows += [["delay in samples d", _fmt(ob["delay_steps"])], ["Ad", _mat(ob["Ad"])],
                      ["Bd", _mat(ob["Bd"])], ["Bd^+", _mat(ob["Bd_pinv"])]]
         tables.append(Table("Dead-zone compensation and observer (UIO, eqs. 4.8-4.17)",
                             ["quantity", "value"], rows))
