@@ -1,8 +1,15 @@
 """Shared fixtures: the dissertation's test-case systems (§4.2)."""
 
-import matplotlib
-import numpy as np
-import pytest
+import os
+
+# One BLAS thread (before numpy is imported): the matrices are small, and threaded BLAS on a
+# loaded 2-core machine makes scipy's expm many times slower.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import matplotlib  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 

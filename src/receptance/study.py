@@ -454,37 +454,7 @@ def derive_case(case: Case, changes: dict[str, Any]) -> Case:
     CaseFileError
         A change makes the case invalid.
     """
-    import copy
-
-    from receptance import cases as _cases
-
-    if not changes:
-        return case
-    raw = copy.deepcopy(case.raw)
-    for key, value in changes.items():
-        parts = key.split(".")
-        node = raw
-        for part in parts[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
-                raise CaseFileError(f"change {key!r}: '{part}' is a value, not a table")
-            node = nxt
-        if value is None:
-            node.pop(parts[-1], None)
-        else:
-            node[parts[-1]] = _jsonable(value)
-    sections = _cases._validate(raw)
-    touches_frf = any(k.startswith(("plant.frf", "plant.B")) for k in changes)
-    new = Case(
-        name=case.name,
-        description=case.description,
-        source=case.source,
-        raw=raw,
-        sections=sections,
-        _cache={} if touches_frf else case._cache,
-    )
-    _cases._check_consistency(new)
-    return new
+    return case.with_changes(changes)
 
 
 # ------------------------------------------------------------------------- units

@@ -227,6 +227,19 @@ def _section(raw: dict[str, Any], path: str) -> dict[str, Any] | None:
     return node
 
 
+def _plain(value: Any) -> Any:
+    """numpy arrays and scalars as plain Python values (what tomllib would give)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def _parent(path: str) -> str:
     return path.rsplit(".", 1)[0] if "." in path else ""
 
@@ -337,6 +350,52 @@ class Case:
                 raise CaseFileError(f"plant.frf ({self.frf_path}): {exc}") from None
             self._cache["fit"] = cached
         return cached.model
+
+    def with_changes(self, changes: dict[str, Any]) -> Case:
+        """This case with dotted keys changed (``None`` removes a key or a whole table).
+
+        Parameters
+        ----------
+        changes : dict
+            ``{"plant.delay": 0.0, "compensation.kind": "none", "plant.dead_zone": None}``;
+            numpy values are converted to plain TOML values.
+
+        Returns
+        -------
+        Case
+            Validated like a case file; same name and source (relative FRF paths still work).
+
+        Raises
+        ------
+        CaseFileError
+            A change makes the case invalid.
+        """
+        if not changes:
+            return self
+        raw = copy.deepcopy(self.raw)
+        for key, value in changes.items():
+            parts = key.split(".")
+            node = raw
+            for part in parts[:-1]:
+                nxt = node.setdefault(part, {})
+                if not isinstance(nxt, dict):
+                    raise CaseFileError(f"change {key!r}: '{part}' is a value, not a table")
+                node = nxt
+            if value is None:
+                node.pop(parts[-1], None)
+            else:
+                node[parts[-1]] = _plain(value)
+        touches_frf = any(k.startswith(("plant.frf", "plant.B")) for k in changes)
+        new = Case(
+            name=self.name,
+            description=self.description,
+            source=self.source,
+            raw=raw,
+            sections=_validate(raw),
+            _cache={} if touches_frf else self._cache,
+        )
+        _check_consistency(new)
+        return new
 
     @property
     def controller_model(self) -> SecondOrderSystem:
