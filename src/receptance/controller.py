@@ -112,10 +112,15 @@ class Controller:
         Saturation slope of the smooth inverse.
     excitation : SquareWave or callable, optional
         ``t -> value`` added to ``v`` on every input.
-    compiled : bool
-        Use the compiled (numba) feedback, inverse and UIO step when numba is installed:
-        the same arithmetic in one call each, for a lean real-time loop. Off by default
-        (no compilation at start-up).
+    compiled : bool, optional
+        ``True`` (the default when numba is installed): one compiled call per
+        :meth:`step` runs the predictor, the estimator, the feedback and the inverse
+        (:func:`receptance.kernel.ctl_step`, the blocks of the compiled simulation loop,
+        same numbers as the numpy blocks to rounding); the controller then owns the
+        runtime state (:attr:`v`, :attr:`estimates`, ... read it; the predictor and
+        estimator objects hold the design). A predictor or estimator the kernel does not
+        know falls back to the numpy predictor with compiled UIO/feedback steps.
+        ``False``: the numpy blocks (each object advances its own state).
 
     Attributes
     ----------
@@ -134,7 +139,7 @@ class Controller:
         inverse: Literal["smooth", "exact", "none"] = "smooth",
         beta: float = 1e6,
         excitation: SquareWave | Any = None,
-        compiled: bool = False,
+        compiled: bool | None = None,
     ) -> None:
         F = np.asarray(F, dtype=float)
         G = np.asarray(G, dtype=float)
@@ -191,7 +196,8 @@ class Controller:
         self._FT = np.ascontiguousarray(self.F.T)
         self._GT = np.ascontiguousarray(self.G.T)
         self._kind = getattr(estimator, "kind", "none")
-        self.compiled = bool(compiled and _HAVE_NUMBA)
+        self.compiled = bool((True if compiled is None else compiled) and _HAVE_NUMBA)
+        self._pack: Any = None
         self._mode = {"smooth": 0, "exact": 1, "none": 2}[inverse]
         if self.compiled and hasattr(estimator, "use_compiled"):
             estimator.use_compiled(True)
@@ -216,6 +222,12 @@ class Controller:
         self._xi = np.zeros((batch, 2 * self.n))
         self._exc = 0.0
         self._zero = np.zeros((batch, self.m))
+        self._pack = None
+        if self.compiled:
+            from receptance import kernel
+
+            self._pack = kernel.pack_controller(self, batch)
+            self._noubar = np.zeros((batch, 0))
 
     @property
     def needs_ubar(self) -> bool:
@@ -234,6 +246,8 @@ class Controller:
             reference [15] estimator only).
         """
         k = self._k
+        if self._pack is not None:
+            return self._step_packed(k, x, xdot, ubar)
         if self.predictor is not None:
             xf, xdf = self.predictor.predict(x, xdot)
         else:
@@ -271,6 +285,43 @@ class Controller:
         self._k = k + 1
         return self._u
 
+    def _step_packed(self, k: int, x: Any, xdot: Any, ubar: Any) -> np.ndarray:
+        """:meth:`step` as one compiled call on the packed state."""
+        from receptance import kernel
+
+        B, n, m = self.batch, self.n, self.m
+        x = np.ascontiguousarray(x, dtype=float)
+        xdot = np.ascontiguousarray(xdot, dtype=float)
+        for name, a in (("x", x), ("xdot", xdot)):
+            if a.shape != (B, n):
+                raise SimulationError(
+                    f"{name} has shape {a.shape}, expected (batch, {n}) = ({B}, {n}); "
+                    "call reset(batch) to change the batch"
+                )
+        exc = 0.0
+        if k % self.ratio == 0:
+            if self._kind == "reference15":
+                if ubar is None:
+                    raise SimulationError(
+                        "the reference [15] scheme needs the measured dead-zone output: "
+                        "call step(x, xdot, ubar=...)"
+                    )
+                ubar = np.ascontiguousarray(ubar, dtype=float)
+                if ubar.shape != (B, m):
+                    raise SimulationError(f"ubar has shape {ubar.shape}, expected ({B}, {m})")
+            else:
+                ubar = self._noubar
+            if self.excitation is not None:
+                exc = self._exc = float(self.excitation((k // self.ratio) * self.Ts))
+        else:
+            ubar = self._noubar
+        pk = self._pack
+        u = np.empty((B, m))
+        kernel.ctl_step(pk.S, pk.P, pk.I, k, exc, x, xdot, ubar, u)
+        self._k = k + 1
+        pk.calls = k + 1
+        return u
+
     def _feedback_numpy(
         self, xf: np.ndarray, xdf: np.ndarray, est: Any
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -290,19 +341,30 @@ class Controller:
         return v, u
 
     # ------------------------------------------------------------------ views
+    def _packed(self, field: str, width: int) -> np.ndarray:
+        from receptance import kernel
+
+        return _ro(self._pack.rows(getattr(kernel, field), width))
+
     @property
     def v(self) -> np.ndarray:
         """Virtual control held now (incl. excitation), shape (batch, m) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HV", self.m)
         return _ro(self._v)
 
     @property
     def u_hat(self) -> np.ndarray:
         """Command held now, shape (batch, m) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HU", self.m)
         return _ro(self._u)
 
     @property
     def predicted_state(self) -> tuple[np.ndarray, np.ndarray]:
         """``(x_f, x_f')`` used for the held ``v``, each (batch, n) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HXF", self.n), self._packed("S_HXDF", self.n)
         return _ro(np.asarray(self._xf)), _ro(np.asarray(self._xdf))
 
     @property
@@ -310,12 +372,16 @@ class Controller:
         """``(right, left)`` break-point estimates (batch, m) used now, or ``None``."""
         if self.estimator is None:
             return None
+        if self._pack is not None:
+            return self._packed("S_R", self.m), self._packed("S_L", self.m)
         return self.estimator.right, self.estimator.left
 
     @property
     def omega(self) -> np.ndarray | None:
         """Last observer signal ``omega`` (batch, m), or ``None`` without an adaptive law."""
         if self._kind in ("uio", "reference15"):
+            if self._pack is not None:
+                return self._packed("S_OM", self.m)
             return self.estimator.omega
         return None
 

@@ -98,22 +98,34 @@ class NoiseSpec:
 
     def samples(self, count: int, channels: int, batch: int) -> np.ndarray:
         """``count`` held values per channel, shape (count, batch, channels)."""
+        streams, index = self.streams(count, channels, batch)
+        return streams[:, index, :]
+
+    def streams(self, count: int, channels: int, batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """The distinct noise streams and which one each scenario sees.
+
+        Returns
+        -------
+        streams : ndarray, shape (count, seeds, channels)
+            One block per distinct seed (a shared seed gives one block for every scenario).
+        index : ndarray of int, shape (batch,)
+            ``samples(count, channels, batch)[:, b] == streams[:, index[b]]``.
+        """
         seeds = np.atleast_1d(np.asarray(self.seed, dtype=np.int64))
         if seeds.size not in (1, batch):
             raise SimulationError(f"give one noise seed or {batch} (one per scenario)")
         std = np.sqrt(self.power / self.sample_time)
-        out = np.empty((count, batch, channels))
-        cache: dict[int, np.ndarray] = {}
+        order: dict[int, int] = {}
+        index = np.empty(batch, dtype=np.int64)
         for b in range(batch):
-            s = int(seeds[b if seeds.size > 1 else 0])
-            if s not in cache:
-                cols = []
-                for c in range(channels):
-                    rng = np.random.default_rng(np.random.SeedSequence(s, spawn_key=(c,)))
-                    cols.append(rng.standard_normal(count))
-                cache[s] = np.stack(cols, axis=1) * std
-            out[:, b, :] = cache[s]
-        return out
+            index[b] = order.setdefault(int(seeds[b if seeds.size > 1 else 0]), len(order))
+        out = np.empty((count, len(order), channels))
+        for s, q in order.items():
+            for c in range(channels):
+                rng = np.random.default_rng(np.random.SeedSequence(s, spawn_key=(c,)))
+                out[:, q, c] = rng.standard_normal(count)
+        out *= std
+        return out, index
 
 
 class TruePlant:
@@ -261,6 +273,7 @@ def simulate(
     divergence_limit: float = 1e6,
     progress: bool = False,
     info: dict[str, Any] | None = None,
+    engine: Literal["auto", "numpy", "compiled"] = "auto",
 ) -> Result:
     """Run the closed loop of ``plant`` and ``controller`` for every scenario.
 
@@ -295,6 +308,14 @@ def simulate(
         Show a rich progress bar.
     info : dict, optional
         Stored in :attr:`Result.info`.
+    engine : {"auto", "numpy", "compiled"}
+        ``"compiled"``: the whole loop in one compiled kernel (:mod:`receptance.kernel`),
+        parallel over blocks of scenarios, with the same numbers as the numpy loop (to
+        rounding); it runs a :class:`~receptance.controller.Controller` whose blocks it
+        knows (continuous/discrete FSP or none; UIO, reference [15], fixed or no break
+        points), ``method="exact"`` and no disturbance callables. ``"numpy"``: the
+        step-by-step loop that calls ``controller.step``. ``"auto"`` (default): compiled
+        when supported. :attr:`Result.info` ``["engine"]`` says which ran.
 
     Returns
     -------
@@ -308,6 +329,8 @@ def simulate(
         raise SimulationError(f"t_final must be > 0 s, got {t_final}")
     if method not in ("exact", "reference"):
         raise SimulationError(f"method must be 'exact' or 'reference', got {method!r}")
+    if engine not in ("auto", "numpy", "compiled"):
+        raise SimulationError(f"engine must be 'auto', 'numpy' or 'compiled', got {engine!r}")
     steps_of(controller.Ts, h, "the controller sample time Ts")
     c_steps = steps_of(controller.dt, h, "the controller period")
     if c_steps < 1:
@@ -353,6 +376,27 @@ def simulate(
     scale = max(1.0, float(np.max(np.abs(xi))))
     limit = divergence_limit * scale
 
+    controller.reset(B)
+    pack = None
+    if engine != "numpy":
+        why = _compiled_unsupported(controller, method, input_disturbance, output_disturbance)
+        if why is None:
+            from receptance import kernel
+
+            pack = getattr(controller, "_pack", None) or kernel.pack_controller(controller, B)
+            if pack is None:
+                why = "a controller block the kernel does not know"
+        if why is not None and engine == "compiled":
+            raise SimulationError(f"engine='compiled' cannot run this loop: {why}; "
+                                  "use engine='numpy' or 'auto'")
+    if pack is not None:
+        return _simulate_compiled(
+            pack, controller, Ad=Ad, Bd=Bd, shared=shared, D=D, right=right, left=left,
+            xi=xi, limit=limit, noise=noise, t_final=t_final, h=h, c_steps=c_steps,
+            rec_steps=rec_steps, total=total, n_rec=n_rec, has_dead_zone=plant.has_dead_zone,
+            progress=progress, info={"engine": "compiled", "method": method, **(info or {})},
+        )
+
     noise_vals = None
     noise_steps = 1
     if noise is not None and noise.power > 0:
@@ -360,7 +404,6 @@ def simulate(
         noise_vals = noise.samples(n_noise, N, B)
         noise_steps = noise.sample_time / h
 
-    controller.reset(B)
     rec = {k: np.zeros((n_rec, B, w)) for k, w in (
         ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
         ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
@@ -489,3 +532,108 @@ def _record(rec: dict[str, np.ndarray], k: int, xi: np.ndarray, controller: Any,
     om = controller.omega
     if om is not None:
         rec["omega"][k] = om
+
+
+def _compiled_unsupported(controller: Any, method: str, input_disturbance: Any,
+                          output_disturbance: Any) -> str | None:
+    """Why the compiled kernel cannot run this loop (``None`` when it can)."""
+    from receptance.controller import Controller
+
+    if type(controller) is not Controller:
+        return f"the controller is a {type(controller).__name__}, not a Controller"
+    if method != "exact":
+        return f"method={method!r}"
+    if input_disturbance is not None or output_disturbance is not None:
+        return "disturbance callables"
+    return None
+
+
+def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.ndarray,
+                       shared: bool, D: np.ndarray, right: np.ndarray, left: np.ndarray,
+                       xi: np.ndarray, limit: float, noise: NoiseSpec | None, t_final: float,
+                       h: float, c_steps: int, rec_steps: int, total: int, n_rec: int,
+                       has_dead_zone: bool, progress: bool, info: dict[str, Any]) -> Result:
+    """The loop of :func:`simulate` in the compiled kernel (same numbers as the numpy loop)."""
+    from receptance import kernel
+
+    B, N = xi.shape
+    n, m = N // 2, right.shape[1]
+    ratio = int(controller.ratio)
+    # plant matrices scenario-last: (N, N, 1) shared or (N, N, B)
+    # (writeable C copies everywhere: one compiled signature for every run)
+    PAd = np.array(np.moveaxis(Ad[:1] if shared else Ad, 0, -1), order="C")
+    PBu = np.array(np.moveaxis(Bd[:1, :, :m] if shared else Bd[:, :, :m], 0, -1), order="C")
+    L = int(D.max()) + 1
+    st = {
+        "xi": np.array(xi.T, order="C"), "xnew": np.zeros((N, B)), "uhat": np.zeros((m, B)),
+        "tline": np.zeros((L, m, B)), "app": np.zeros((m, B)), "gtmp": np.zeros((N, B)),
+        "okr": np.zeros(B),
+    }
+    if noise is not None and noise.power > 0:
+        n_noise = int(np.floor(t_final / noise.sample_time + _WHOLE)) + 1
+        streams, sidx = noise.streams(n_noise, N, B)
+        noise_steps = noise.sample_time / h
+        nidx = np.minimum((np.arange(total + 1) / noise_steps + _WHOLE).astype(np.int64),
+                          n_noise - 1)
+    else:
+        streams, sidx, nidx = np.zeros((1, 1, N)), np.zeros(B, np.int64), np.zeros(0, np.int64)
+    n_samples = total // (c_steps * ratio) + 1
+    exc = np.zeros(n_samples)
+    if controller.excitation is not None:
+        Ts = controller.Ts
+        exc[:] = [float(controller.excitation(s * Ts)) for s in range(n_samples)]
+    div = np.zeros(B, dtype=np.bool_)
+    div_at = np.full(B, np.nan)
+    div_step = np.full(B, -1, dtype=np.int64)
+    rec = {k: np.zeros((n_rec, B, w)) for k, w in (
+        ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
+        ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
+    rights = np.array(right.T, order="C")
+    lefts = np.array(left.T, order="C")
+    chunk = max(1, min(total + 1, 4096))
+    bar = None
+    if progress:
+        from rich.progress import Progress
+
+        bar = Progress(transient=True)
+        bar.start()
+        task = bar.add_task("simulating", total=total)
+    j_last = total
+    try:
+        for j0 in range(0, total + 1, chunk):
+            j1 = min(total + 1, j0 + chunk)
+            kernel.run_blocks(
+                j0, j1, total, c_steps, rec_steps, float(h), float(limit),
+                st["xi"], st["xnew"], st["uhat"], st["tline"], st["app"], st["gtmp"],
+                st["okr"], np.array(D, dtype=np.int64), rights, lefts, PAd, PBu, int(shared),
+                streams, nidx, sidx, exc, div, div_at, div_step,
+                rec["x"], rec["xdot"], rec["v"], rec["u_hat"], rec["u_bar"], rec["x_f"],
+                rec["xdot_f"], rec["right"], rec["left"], rec["omega"],
+                pack.S, pack.P, pack.I,
+            )
+            if bar is not None:
+                bar.update(task, completed=j1 - 1)
+            if div.all():  # numpy stops at the step where the last scenario diverged
+                j_last = int(div_step.max())
+                break
+            j_last = j1 - 1
+    finally:
+        if bar is not None:
+            bar.stop()
+    k_rec = j_last // rec_steps + 1 if div.all() else n_rec
+    pack.calls = min(j_last, total) // c_steps + 1
+    kernel.write_back(controller, pack)
+    rec = {k: v[:k_rec] for k, v in rec.items()}
+    t_rec = np.arange(n_rec) * rec_steps * h
+    return Result(
+        t=t_rec[:k_rec],
+        true_right=right.copy() if has_dead_zone else np.zeros((B, m)),
+        true_left=left.copy() if has_dead_zone else np.zeros((B, m)),
+        diverged=div.copy(),
+        diverged_at=div_at,
+        h=float(h),
+        Ts=float(controller.Ts),
+        delay_steps=D,
+        info=info,
+        **rec,
+    )
