@@ -166,7 +166,7 @@ def _copyrows(S, dst, src, rows, b0, b1):  # pragma: no cover - compiled
             S[di, b] = S[si, b]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, nogil=True)
 def _ctl(S, P, I, b0, b1, k, exc):  # pragma: no cover - compiled
     """Controller call number ``k`` for scenarios ``b0:b1`` (``Controller.step``).
 

@@ -16,6 +16,12 @@ for each base step ``h`` (time ``t = j h``)
 4. the plant is stepped exactly by its ZOH matrices (``expm`` of the augmented matrix):
    the input is constant over each base step, so no integration error is made.
 
+By default (``engine="auto"``) the whole loop runs in the compiled kernel of
+:mod:`receptance.kernel` (the controller's blocks packed into flat arrays, blocks of
+scenarios in parallel threads) whenever it knows every block; it gives the numbers of
+the step-by-step numpy loop (``engine="numpy"``, which calls ``controller.step``) to
+rounding, including divergence handling and the recorded arrays.
+
 ``method="reference"`` integrates the plant with :func:`scipy.integrate.solve_ivp`
 (RK45, tight tolerances) between base steps instead, to validate the exact stepping.
 
