@@ -372,6 +372,8 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
         b0 = blk * BLOCK
         b1 = min(B, b0 + BLOCK)
         ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
+        # wrapping counters instead of a division per step: j % c_steps, j % rec_steps, j % L
+        cc, rc, pos = j0 % c_steps, j0 % rec_steps, j0 % L
         for j in range(j0, j1):
             # ---- sensors
             if has_noise:
@@ -389,7 +391,7 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
                     for b in range(ub0, ub1):
                         S[mi, b] = xi[i, b]
             # ---- controller (Controller.step) and the true dead zone
-            if j % c_steps == 0:
+            if cc == 0:
                 k = j // c_steps
                 exc = exc_tab[k // ratio] if k % ratio == 0 else 0.0
                 _ctl(S, P, I, b0, b1, k, exc)
@@ -407,7 +409,7 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
                             c = right[i, b]
                         S[ui, b] = u - c
             # ---- record
-            if j % rec_steps == 0:
+            if rc == 0:
                 kr_ = j // rec_steps
                 for b in range(ub0, ub1):
                     for i in range(n):
@@ -426,15 +428,19 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
                             rom[kr_, b, i] = S[o_om + i, b]
             if j == total:
                 break
+            cc = cc + 1 if cc + 1 < c_steps else 0
+            rc = rc + 1 if rc + 1 < rec_steps else 0
             # ---- true delay line and the exact plant step
-            pos = j % L
+            if j > j0:
+                pos = pos + 1 if pos + 1 < L else 0
             for i in range(m):
                 ui = nb.uint64(o_ub + i)
                 for b in range(ub0, ub1):
                     tline[pos, i, b] = S[ui, b]
             for i in range(m):
                 for b in range(ub0, ub1):
-                    app[i, b] = tline[(pos - D[b] + L) % L, i, b]
+                    q_ = pos - D[b]
+                    app[i, b] = tline[q_ + L if q_ < 0 else q_, i, b]
             if b1 - b0 == 1:  # one scenario: accumulate in registers (same order)
                 pb = nb.uint64(0) if shared else ub0
                 ok = True
