@@ -21,7 +21,8 @@ def _run_case(case, engine, t_final, overrides=None, **kw):
     if "compensation.initial_right" in o:
         initial = {"right": o["compensation.initial_right"],
                    "left": o["compensation.initial_left"]}
-    ctl = build_controller(case, initial=initial)
+    # the numpy reference runs the numpy blocks (their own estimator/predictor objects advance)
+    ctl = build_controller(case, initial=initial, compiled=engine != "numpy")
     r = simulate(build_plant(case, o), ctl, t_final=t_final, h=s["step"], x0=s["x0"],
                  xdot0=s["xdot0"], batch=batch, engine=engine, **kw)
     return r, ctl

@@ -120,7 +120,7 @@ def build_controller(
     *,
     h: float | None = None,
     initial: dict[str, Any] | None = None,
-    compiled: bool = False,
+    compiled: bool | None = None,
 ) -> Controller:
     """The controller of ``case``: predictor, gains, excitation, inverse and estimator.
 
@@ -134,8 +134,9 @@ def build_controller(
     initial : dict, optional
         ``{"right": ..., "left": ...}`` initial estimates overriding the case (may be
         ``(batch, m)`` arrays, one row per scenario).
-    compiled : bool
-        Compiled (numba) feedback/inverse/UIO steps (see :class:`Controller`).
+    compiled : bool, optional
+        Compiled (numba) controller step; default (None): compiled when numba is
+        installed (see :class:`Controller`).
     """
     if design is None:
         from receptance.study import design_gains
