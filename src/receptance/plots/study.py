@@ -374,6 +374,15 @@ def plot_omega(
     return _finish(fig, title, units)
 
 
+def _control_panel(ax: Any, r: Result, ok: np.ndarray, units: Units, tag: str) -> None:
+    """``v`` (solid) and ``u_bar`` (dashed) of every input of scenario 0 on ``ax``."""
+    for i in range(r.m):
+        ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.0, label=f"v{i + 1}")
+        ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--", label=f"u_bar{i + 1}")
+    ax.set_ylabel(f"{tag}control effort{_br(units.control)}")
+    ax.legend(loc="upper right", fontsize=7)
+
+
 def plot_response_and_control(
     result: Result,
     label: str = "",
@@ -407,12 +416,8 @@ def plot_response_and_control(
     if label:
         ax.set_title(label, fontsize=9)
     ax = axes[1, 0]
-    for i in range(r.m):
-        ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.0, label=f"v{i + 1}")
-        ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--", label=f"u_bar{i + 1}")
-    ax.set_ylabel(f"(B) control effort{_br(units.control)}")
+    _control_panel(ax, r, ok, units, "(B) ")
     ax.set_xlabel("t [s]")
-    ax.legend(loc="upper right", fontsize=7)
     return _finish(fig, title, units)
 
 
@@ -441,11 +446,7 @@ def plot_control_and_omega(
     fig, axes = _grid(2, 1)
     ok = _valid(r)
     ax = axes[0, 0]
-    for i in range(r.m):
-        ax.plot(r.t[ok], r.v[ok, 0, i], color="C0", lw=1.0, label=f"v{i + 1}")
-        ax.plot(r.t[ok], r.u_bar[ok, 0, i], color="C3", lw=0.9, ls="--", label=f"u_bar{i + 1}")
-    ax.set_ylabel(f"(A) control effort{_br(units.control)}")
-    ax.legend(loc="upper right", fontsize=7)
+    _control_panel(ax, r, ok, units, "(A) ")
     _mark_divergence(ax, r)
     if label:
         ax.set_title(label, fontsize=9)
