@@ -362,7 +362,7 @@ def frf(
 def run(
     cases_: Annotated[
         list[str] | None,
-        typer.Argument(metavar="[CASE]...", help="Built-in names or TOML paths (default: all)."),
+        typer.Argument(metavar="CASE", help="Built-in names or TOML paths (default: all)."),
     ] = None,
     out: Annotated[str, typer.Option(help="Output folder.")] = "receptance-results",
     quick: Annotated[bool, typer.Option(help="Shorter horizons, for a fast look.")] = False,
