@@ -195,3 +195,41 @@ def test_compiled_controller_step_matches_numpy_blocks(name):
     assert np.all(scale[: case.m] > 1e-3)  # the commands are not trivial
     with pytest.raises(SimulationError, match="shape"):
         b.step(np.zeros((3, case.n)), np.zeros((3, case.n)))
+
+
+def test_continuous_fsp_runtime_matrices_are_what_the_kernel_packs(sys1):
+    from receptance.predictor import ContinuousFSP, design_continuous_filter
+
+    filt = design_continuous_filter(1.0, 0.3, [1.0])
+    for hold in ("zoh", "foh"):
+        p = ContinuousFSP(sys1, 1.0, filt, 0.1, 0.01, hold=hold)
+        rt = p.runtime_matrices()
+        zoh = sys1.with_changes(delta=0.1).zoh(0.01)
+        np.testing.assert_array_equal(rt.Ad, zoh.Ad)
+        np.testing.assert_array_equal(rt.Bd, zoh.Bd)
+        assert rt.d == 100 and not rt.Ad.flags.writeable
+        N = 2 * sys1.n
+        np.testing.assert_array_equal(rt.phi.A, np.kron(np.eye(N), rt.phi_siso.A))
+        if hold == "foh":
+            np.testing.assert_array_equal(rt.state_offset, rt.phi.state_offset)
+        else:
+            assert rt.state_offset is None
+    plain = ContinuousFSP(sys1, 1.0, None, 0.0, 0.01).runtime_matrices()
+    assert plain.phi is None and plain.phi_siso is None and plain.state_offset is None
+
+
+def test_true_plant_stacked_zoh_equals_each_scenario_bit_for_bit(sys1):
+    import scipy.linalg as sla
+
+    N = 2 * sys1.n
+    for plant in (TruePlant(sys1, 1.0, alpha_M=[0.0, 0.05, -0.02], alpha_C=[0.0, 0.1, 0.0],
+                            alpha_K=0.03),
+                  TruePlant(sys1, 1.0, alpha_M=[0.0, 0.0, 0.01], alpha_K=[0.0, 0.1, 0.0])):
+        Ad, Bd = plant.zoh(0.01, 3)
+        for b in range(3):
+            A, Bu = plant.continuous(b)  # the nominal system where every alpha is 0
+            aug = np.zeros((N + Bu.shape[1],) * 2)
+            aug[:N, :N], aug[:N, N:] = A, Bu
+            E = sla.expm(aug * 0.01)
+            np.testing.assert_array_equal(Ad[b], E[:N, :N])
+            np.testing.assert_array_equal(Bd[b], E[:N, N:])

@@ -17,9 +17,9 @@ arithmetic, in the same order, as the numpy objects:
 - the linear predictor parts are stored as sparse (COO) matrices: a product skips only
   exact zeros, so it equals the dense product term for term.
 
-:func:`pack_controller` reads the matrices of the blocks (for the predictors, from their
-attributes: ``ContinuousFSP._Ad``, ``_Bd``, ``d``, ``_phi``; ``DiscreteFSP.state_space()``)
-and returns ``None`` for anything it does not know, in which case the numpy path runs.
+:func:`pack_controller` reads the matrices of the blocks (for the predictors,
+``ContinuousFSP.runtime_matrices()`` and ``DiscreteFSP.state_space()``) and returns
+``None`` for anything it does not know, in which case the numpy path runs.
 """
 
 from __future__ import annotations
@@ -463,24 +463,43 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
                         div_at[ub0] = j * h + h
                         div_step[ub0] = j
                 continue
+            # xnew = (0 + sum_j Ad[i, j] xi[j]) + (0 + sum_j Bu[i, j] app[j]), the sums in
+            # order of j (the "0 +" of numpy's accumulation kept), without zeroing passes;
+            # with one input the second sum goes straight into xnew
             for i in range(N):
-                for b in range(ub0, ub1):
-                    xnew[i, b] = 0.0
-                    gtmp[i, b] = 0.0
                 if shared:
-                    for jj in range(N):
+                    a_ = PAd[i, 0, 0]
+                    for b in range(ub0, ub1):
+                        xnew[i, b] = 0.0 + a_ * xi[0, b]
+                    for jj in range(1, N):
                         a_ = PAd[i, jj, 0]
                         for b in range(ub0, ub1):
                             xnew[i, b] += a_ * xi[jj, b]
-                    for jj in range(m):
+                    if m == 1:
+                        a_ = PBu[i, 0, 0]
+                        for b in range(ub0, ub1):
+                            xnew[i, b] = xnew[i, b] + (0.0 + a_ * app[0, b])
+                        continue
+                    a_ = PBu[i, 0, 0]
+                    for b in range(ub0, ub1):
+                        gtmp[i, b] = 0.0 + a_ * app[0, b]
+                    for jj in range(1, m):
                         a_ = PBu[i, jj, 0]
                         for b in range(ub0, ub1):
                             gtmp[i, b] += a_ * app[jj, b]
                 else:
-                    for jj in range(N):
+                    for b in range(ub0, ub1):
+                        xnew[i, b] = 0.0 + PAd[i, 0, b] * xi[0, b]
+                    for jj in range(1, N):
                         for b in range(ub0, ub1):
                             xnew[i, b] += PAd[i, jj, b] * xi[jj, b]
-                    for jj in range(m):
+                    if m == 1:
+                        for b in range(ub0, ub1):
+                            xnew[i, b] = xnew[i, b] + (0.0 + PBu[i, 0, b] * app[0, b])
+                        continue
+                    for b in range(ub0, ub1):
+                        gtmp[i, b] = 0.0 + PBu[i, 0, b] * app[0, b]
+                    for jj in range(1, m):
                         for b in range(ub0, ub1):
                             gtmp[i, b] += PBu[i, jj, b] * app[jj, b]
                 for b in range(ub0, ub1):
@@ -602,16 +621,16 @@ def _predictor_parts(pred: Any, n: int, m: int) -> dict[str, Any] | None:
         out["pkind"] = P_NONE
     elif type(pred) is pm.ContinuousFSP:
         try:
-            Ad, Bd, d, phi = pred._Ad, pred._Bd, int(pred.d), pred._phi
+            rt = pred.runtime_matrices()
         except AttributeError:
             return None
-        out.update(pkind=P_CFSP, Ad=np.asarray(Ad, float), Bd=np.asarray(Bd, float), d=d)
+        out.update(pkind=P_CFSP, Ad=np.asarray(rt.Ad, float), Bd=np.asarray(rt.Bd, float),
+                   d=int(rt.d))
+        phi = rt.phi
         if phi is not None:
-            # the filter starts from zero continuous state at the first call after reset
-            # (DiscreteStateSpace.start with its state_offset); ZOH filters have none
-            if not hasattr(pred, "_first") or not hasattr(phi, "state_offset"):
-                return None
-            G1 = phi.state_offset
+            # with a first-order hold the filter starts from zero continuous state at the
+            # first call after a reset (rt.state_offset); ZOH filters have none
+            G1 = rt.state_offset
             out["coo"] = [np.asarray(phi.A), np.asarray(phi.B), np.asarray(phi.C),
                           np.asarray(phi.D), empty if G1 is None else np.asarray(G1)]
             out["nz"] = phi.n_states

@@ -36,6 +36,7 @@ from receptance.system import SecondOrderSystem
 
 __all__ = [
     "ContinuousFSP",
+    "ContinuousFSPMatrices",
     "ContinuousFilter",
     "DiscreteFSP",
     "DiscreteFilter",
@@ -716,6 +717,35 @@ class NoPredictor:
         return np.zeros(0, dtype=complex)
 
 
+@dataclass(frozen=True, eq=False)
+class ContinuousFSPMatrices:
+    """The runtime matrices of a :class:`ContinuousFSP` (:meth:`ContinuousFSP.runtime_matrices`).
+
+    Attributes
+    ----------
+    Ad, Bd : ndarray, shapes (2n, 2n) and (2n, m)
+        Exact ZOH of the perturbed model at ``h``: ``xi_hat[k+1] = Ad xi_hat[k] + Bd v[k]``.
+    d : int
+        Delay-line length in steps (``tau / h``).
+    phi : DiscreteStateSpace or None
+        The discretised filter, applied to the ``2n`` channels of ``e`` (``I ⊗ phi``);
+        ``None`` for the plain Smith predictor (``phi = 1``).
+    phi_siso : DiscreteStateSpace or None
+        The single-channel filter ``phi`` repeats (``phi = I_2n ⊗ phi_siso``).
+    state_offset : ndarray or None, shape of ``phi.B``
+        First-order hold: at the first :meth:`ContinuousFSP.predict` after a reset the
+        filter state starts at ``-state_offset @ e`` (zero continuous state); ``None``
+        for a zero-order hold or no filter.
+    """
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    d: int
+    phi: DiscreteStateSpace | None
+    phi_siso: DiscreteStateSpace | None
+    state_offset: np.ndarray | None
+
+
 class ContinuousFSP:
     """Continuous-time filtered Smith predictor (eqs. 2.46-2.49) realised at step ``h``.
 
@@ -797,14 +827,35 @@ class ContinuousFSP:
         self._Adt = np.ascontiguousarray(self._Ad.T)
         self._Bdt = np.ascontiguousarray(self._Bd.T)
         N = 2 * self.n
+        self._phi_siso: DiscreteStateSpace | None = None
         if filt is None:
             self._phi: DiscreteStateSpace | None = None
         else:
             if hold not in ("zoh", "foh"):
                 raise SimulationError(f"hold must be 'zoh' or 'foh', got {hold!r}")
-            self._phi = discretize(*filt.ss(), self.dt, hold).repeat(N)
+            self._phi_siso = discretize(*filt.ss(), self.dt, hold)
+            self._phi = self._phi_siso.repeat(N)
         self._line = DelayLine(d, N)
         self.reset(1)
+
+    def runtime_matrices(self) -> ContinuousFSPMatrices:
+        """The matrices :meth:`predict` and :meth:`update` run with (read-only copies).
+
+        Returns
+        -------
+        ContinuousFSPMatrices
+            ZOH model ``Ad``, ``Bd``, delay steps ``d``, the filter (all channels and one
+            channel) and the first-order-hold start data ``state_offset``.
+        """
+        def ro(a: np.ndarray) -> np.ndarray:
+            a = np.array(a, dtype=float)
+            a.setflags(write=False)
+            return a
+
+        phi = self._phi
+        off = None if phi is None or phi.state_offset is None else ro(phi.state_offset)
+        return ContinuousFSPMatrices(ro(self._Ad), ro(self._Bd), int(self.d), phi,
+                                     self._phi_siso, off)
 
     def reset(self, batch: int = 1) -> None:
         """Zero the model state, the delay line and the filter state."""

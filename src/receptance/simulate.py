@@ -230,19 +230,47 @@ class TruePlant:
         Bdist = np.vstack([np.zeros((n, n)), np.linalg.inv(sys_.M)])
         return A, np.hstack([Bs, Bdist])
 
+    def _continuous_stack(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`continuous` of scenarios ``0:count`` stacked, with the same arithmetic.
+
+        The scaled matrices are those of :meth:`scenario_system` (``M (1 + alpha_M)``,
+        ``C (1 + alpha_C) + 0 I``, ``K (1 + alpha_K)``; the nominal ones where every
+        alpha is 0) and the stacked solves run LAPACK on each scenario as the single
+        ones do, so the result equals ``continuous(b)`` bit for bit.
+        """
+        sys_ = self.system
+        n, m = self.n, self.m
+        M0, C0, K0, B0 = sys_.M, sys_.C, sys_.K, sys_.B
+
+        def alpha(k: str) -> np.ndarray:
+            a = self.alpha[k]
+            return a if a.size > 1 else np.broadcast_to(a, (count,))
+
+        aM, aC, aK = alpha("alpha_M")[:count], alpha("alpha_C")[:count], alpha("alpha_K")[:count]
+        nominal = ((aM == 0.0) & (aC == 0.0) & (aK == 0.0))[:, None, None]
+        M = np.where(nominal, M0, M0 * (1 + aM)[:, None, None])
+        C = np.where(nominal, C0, C0 * (1 + aC)[:, None, None] + 0.0 * np.eye(n))
+        K = np.where(nominal, K0, K0 * (1 + aK)[:, None, None])
+        Bb = np.broadcast_to(B0, (count, n, m))
+        A = np.zeros((count, 2 * n, 2 * n))
+        A[:, :n, n:] = np.eye(n)
+        A[:, n:, :n] = -np.linalg.solve(M, K)
+        A[:, n:, n:] = -np.linalg.solve(M, C)
+        Bu = np.zeros((count, 2 * n, m + n))
+        Bu[:, n:, :m] = np.linalg.solve(M, Bb)
+        Bu[:, n:, m:] = np.linalg.inv(M)
+        return A, Bu
+
     def zoh(self, h: float, batch: int) -> tuple[np.ndarray, np.ndarray]:
         """Exact ZOH matrices at ``h``: ``Ad`` (batch, 2n, 2n), ``Bd`` (batch, 2n, m + n)."""
         N = 2 * self.n
         count = batch if self.varies else 1
-        augs = []
-        for b in range(count):
-            A, Bu = self.continuous(b)
-            p = Bu.shape[1]
-            aug = np.zeros((N + p, N + p))
-            aug[:N, :N] = A
-            aug[:N, N:] = Bu
-            augs.append(aug * h)
-        E = sla.expm(np.stack(augs))  # one stacked call for every scenario
+        A, Bu = self._continuous_stack(count)
+        p = Bu.shape[2]
+        aug = np.zeros((count, N + p, N + p))
+        aug[:, :N, :N] = A
+        aug[:, :N, N:] = Bu
+        E = sla.expm(aug * h)  # one stacked call for every scenario
         Ads = list(E[:, :N, :N])
         Bds = list(E[:, :N, N:])
         Ad = np.broadcast_to(np.stack(Ads), (batch, N, N))
