@@ -233,3 +233,19 @@ def test_true_plant_stacked_zoh_equals_each_scenario_bit_for_bit(sys1):
             E = sla.expm(aug * 0.01)
             np.testing.assert_array_equal(Ad[b], E[:N, :N])
             np.testing.assert_array_equal(Bd[b], E[:N, N:])
+
+
+def test_block_split_does_not_change_the_numbers(monkeypatch):
+    """Blocks of 2 (the last a single scenario: the one-scenario paths) equal one block."""
+    from receptance import kernel
+
+    case = load_case("case1")
+    over = {k: v for k, v in BATCH1.items() if not k.startswith("compensation")}
+    over = {k: (v + v[:2]) for k, v in over.items()}  # 5 scenarios
+    runs = []
+    for width in (256, 2):
+        monkeypatch.setattr(kernel, "BLOCK", width)
+        runs.append(_run_case(case, "compiled", 8.0, over)[0])
+    for k in ARRAYS:
+        np.testing.assert_array_equal(getattr(runs[0], k), getattr(runs[1], k), err_msg=k)
+    assert runs[0].x.shape[1] == 5

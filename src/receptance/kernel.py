@@ -35,8 +35,11 @@ __all__ = ["ControllerPack", "ctl_step", "pack_controller", "run_blocks", "run_l
 P_NONE, P_CFSP, P_LTI = 0, 1, 2
 # estimator kinds
 E_NONE, E_FIXED, E_UIO, E_REF15 = 0, 1, 2, 3
-#: scenarios per block of the loop kernel (a few SIMD vectors; the block's state fits L1/L2)
-BLOCK = 64
+#: the most scenarios per block of the loop kernel: :func:`run_blocks` splits a batch into
+#: about one block per thread, at most this wide (every inner loop runs over a block, so a
+#: wide block spreads the loop overhead of each matrix entry over more scenarios; 256 was
+#: the fastest of 64-512 for 1,000 Test case I scenarios on 2 threads)
+BLOCK = 256
 
 
 # =============================================================================
@@ -351,11 +354,11 @@ def ctl_step(S, P, I, k, exc, x, xdot, ubar, u):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True)
-def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma: no cover
+def run_loop(blk0, blk1, bs, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma: no cover
              xi, xnew, uhat, tline, app, gtmp, okr, D, right, left, PAd, PBu, shared,
              noise, nidx, sidx, exc_tab, div, div_at, div_step,
              rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom, S, P, I):
-    """Advance the blocks ``blk0:blk1`` of scenarios over the base steps ``j0 <= j < j1``.
+    """Advance the blocks ``blk0:blk1`` of ``bs`` scenarios over the steps ``j0 <= j < j1``.
 
     Per step (see :func:`receptance.simulate.simulate`): sensors (+ noise), the
     controller every ``c_steps``, the true dead zone, recording every ``rec_steps``,
@@ -369,8 +372,8 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
     o_hxf, o_hxdf, o_r, o_l, o_om = I[S_HXF], I[S_HXDF], I[S_R], I[S_L], I[S_OM]
     has_noise = nidx.shape[0] > 0
     for blk in range(blk0, blk1):
-        b0 = blk * BLOCK
-        b1 = min(B, b0 + BLOCK)
+        b0 = blk * bs
+        b1 = min(B, b0 + bs)
         ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
         # wrapping counters instead of a division per step: j % c_steps, j % rec_steps, j % L
         cc, rc, pos = j0 % c_steps, j0 % rec_steps, j0 % L
@@ -463,43 +466,24 @@ def run_loop(blk0, blk1, j0, j1, total, c_steps, rec_steps, h, limit,  # pragma:
                         div_at[ub0] = j * h + h
                         div_step[ub0] = j
                 continue
-            # xnew = (0 + sum_j Ad[i, j] xi[j]) + (0 + sum_j Bu[i, j] app[j]), the sums in
-            # order of j (the "0 +" of numpy's accumulation kept), without zeroing passes;
-            # with one input the second sum goes straight into xnew
             for i in range(N):
+                for b in range(ub0, ub1):
+                    xnew[i, b] = 0.0
+                    gtmp[i, b] = 0.0
                 if shared:
-                    a_ = PAd[i, 0, 0]
-                    for b in range(ub0, ub1):
-                        xnew[i, b] = 0.0 + a_ * xi[0, b]
-                    for jj in range(1, N):
+                    for jj in range(N):
                         a_ = PAd[i, jj, 0]
                         for b in range(ub0, ub1):
                             xnew[i, b] += a_ * xi[jj, b]
-                    if m == 1:
-                        a_ = PBu[i, 0, 0]
-                        for b in range(ub0, ub1):
-                            xnew[i, b] = xnew[i, b] + (0.0 + a_ * app[0, b])
-                        continue
-                    a_ = PBu[i, 0, 0]
-                    for b in range(ub0, ub1):
-                        gtmp[i, b] = 0.0 + a_ * app[0, b]
-                    for jj in range(1, m):
+                    for jj in range(m):
                         a_ = PBu[i, jj, 0]
                         for b in range(ub0, ub1):
                             gtmp[i, b] += a_ * app[jj, b]
                 else:
-                    for b in range(ub0, ub1):
-                        xnew[i, b] = 0.0 + PAd[i, 0, b] * xi[0, b]
-                    for jj in range(1, N):
+                    for jj in range(N):
                         for b in range(ub0, ub1):
                             xnew[i, b] += PAd[i, jj, b] * xi[jj, b]
-                    if m == 1:
-                        for b in range(ub0, ub1):
-                            xnew[i, b] = xnew[i, b] + (0.0 + PBu[i, 0, b] * app[0, b])
-                        continue
-                    for b in range(ub0, ub1):
-                        gtmp[i, b] = 0.0 + PBu[i, 0, b] * app[0, b]
-                    for jj in range(1, m):
+                    for jj in range(m):
                         for b in range(ub0, ub1):
                             gtmp[i, b] += PBu[i, jj, b] * app[jj, b]
                 for b in range(ub0, ub1):
@@ -757,17 +741,19 @@ def run_blocks(*args: Any, threads: int | None = None) -> None:
     from concurrent.futures import ThreadPoolExecutor
 
     B = args[7].shape[1]  # xi
-    nblk = (B + BLOCK - 1) // BLOCK
     if threads is None:
         threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
-    threads = max(1, min(int(threads), nblk))
+    threads = max(1, min(int(threads), B))
+    bs = min(BLOCK, -(-B // threads))  # about one block per thread, at most BLOCK wide
+    nblk = -(-B // bs)
+    threads = min(threads, nblk)
     if threads == 1:
-        run_loop(0, nblk, *args)
+        run_loop(0, nblk, bs, *args)
         return
     edges = np.linspace(0, nblk, threads + 1).round().astype(int)
     with ThreadPoolExecutor(threads) as pool:
-        futs = [pool.submit(run_loop, int(a), int(b), *args)
+        futs = [pool.submit(run_loop, int(a), int(b), bs, *args)
                 for a, b in zip(edges[:-1], edges[1:], strict=True)]
         for f in futs:
             f.result()
