@@ -494,16 +494,19 @@ def run_loop(blk0, blk1, bs, j0, j1, total, c_steps, rec_steps, h, limit,  # pra
                 for b in range(ub0, ub1):
                     if not (abs(xnew[i, b]) <= limit):
                         okr[b] = 0.0
+            # mark the newly diverged, then take the new state where okr stays 1 (not
+            # diverged): a select over the block, row by row (it vectorises)
             for b in range(ub0, ub1):
                 if div[b]:
-                    continue
-                if okr[b] > 0.5:
-                    for i in range(N):
-                        xi[i, b] = xnew[i, b]
-                else:
+                    okr[b] = 0.0
+                elif not (okr[b] > 0.5):
                     div[b] = True
                     div_at[b] = j * h + h
                     div_step[b] = j
+            for i in range(N):
+                for b in range(ub0, ub1):
+                    x_ = xi[i, b]
+                    xi[i, b] = xnew[i, b] if okr[b] > 0.5 else x_
 
 
 # =============================================================================
