@@ -282,5 +282,10 @@ def test_full_assignment_multi_input(seed, n, m):
     except DesignError:
         assume(False)
     assume(d.condition_number < 1e8)
+    # the design itself: every target is a root of det(I - (G + mu F) H(mu) B) to rounding
+    assert np.all(d.target_residuals < 1e-9)
+    # checking by eig of the closed loop is only as accurate as that eigenproblem: with gains
+    # of 1e5 (seed 401) the eigenvalue condition numbers reach 4e4 and eig alone errs by 4e-8
+    assume(max(np.abs(d.F).max(), np.abs(d.G).max()) < 1e3)
     cl = closed_loop_poles(system, d.F, d.G)
     assert nearest_rel(cl, complete_conjugates(targets)) < 1e-8
