@@ -494,7 +494,8 @@ def describing_function(A: Any, right: float, left: float | None = None) -> np.n
 
     def half(d: float) -> np.ndarray:
         x = np.clip(d / a, 0.0, 1.0)
-        return 1.0 - (2.0 / np.pi) * (np.arcsin(x) + x * np.sqrt(1.0 - x * x))
+        # N lies in [0, 1]; the clip removes the rounding of 1 - (2/pi)(pi/2) = -1e-16 at A = d
+        return np.clip(1.0 - (2.0 / np.pi) * (np.arcsin(x) + x * np.sqrt(1.0 - x * x)), 0.0, 1.0)
 
     if r == l_:
         return half(r)
