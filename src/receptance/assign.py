@@ -351,6 +351,33 @@ def _sampled_target_residual(
     return float(np.linalg.svd(T, compute_uv=False)[-1])
 
 
+def _with_conjugates(
+    values: Sequence[Any], alphas: np.ndarray, *, skip_given_conjugates: bool = False
+) -> tuple[list[complex], list[np.ndarray]]:
+    """Each target followed by its conjugate (with the conjugate alpha vector).
+
+    With ``skip_given_conjugates`` a complex value that is the conjugate of an earlier one
+    (given explicitly) is skipped; a real value given twice raises ``DesignError``.
+    """
+    targets: list[complex] = []
+    out_alpha: list[np.ndarray] = []
+    for mu, a in zip(values, alphas, strict=True):
+        mu = complex(mu)
+        is_complex = abs(mu.imag) > 1e-9 * max(1.0, abs(mu))
+        if skip_given_conjugates and any(
+            abs(mu - t) <= 1e-9 * max(1.0, abs(mu)) for t in targets
+        ):
+            if is_complex:
+                continue  # the conjugate of an earlier target, given explicitly
+            raise DesignError(f"the poles contain {_fmt(mu)} twice; separate them")
+        targets.append(mu)
+        out_alpha.append(a)
+        if is_complex:
+            targets.append(mu.conjugate())
+            out_alpha.append(np.conj(a))
+    return targets, out_alpha
+
+
 def _resolve_moved(eig: Eigen, move: Sequence[Any]) -> list[int]:
     idx: list[int] = []
     for value in np.atleast_1d(np.asarray(move, dtype=complex)):
@@ -423,15 +450,7 @@ def partial_assignment(
         raise DesignError("nothing to move: give at least one open-loop pole in move")
     alphas = _alpha_for(alpha, len(to_list), m, "target in to")
     moved_idx = _resolve_moved(eig, move_list)
-    targets: list[complex] = []
-    target_alpha: list[np.ndarray] = []
-    for mu, a in zip(to_list, alphas, strict=True):
-        mu = complex(mu)
-        targets.append(mu)
-        target_alpha.append(a)
-        if abs(mu.imag) > 1e-9 * max(1.0, abs(mu)):
-            targets.append(mu.conjugate())
-            target_alpha.append(np.conj(a))
+    targets, target_alpha = _with_conjugates(to_list, alphas)
     targets_arr = np.asarray(targets)
     _check_distinct(targets_arr, "the targets")
     _check_conjugate_closed(targets_arr, "the targets")
@@ -546,19 +565,7 @@ def full_assignment(
         a_given = _alpha_for(alpha, len(given), m, "pole")
     else:
         a_given = np.ones((len(given), m), dtype=complex)
-    targets: list[complex] = []
-    alphas: list[np.ndarray] = []
-    for mu, a in zip(given, a_given, strict=True):
-        mu = complex(mu)
-        if any(abs(mu - t) <= 1e-9 * max(1.0, abs(mu)) for t in targets):
-            if abs(mu.imag) > 1e-9 * max(1.0, abs(mu)):
-                continue  # the conjugate of an earlier target, given explicitly
-            raise DesignError(f"the poles contain {_fmt(mu)} twice; separate them")
-        targets.append(mu)
-        alphas.append(a)
-        if abs(mu.imag) > 1e-9 * max(1.0, abs(mu)):
-            targets.append(mu.conjugate())
-            alphas.append(np.conj(a))
+    targets, alphas = _with_conjugates(given, a_given, skip_given_conjugates=True)
     targets_arr = np.asarray(targets)
     if targets_arr.size != 2 * n:
         raise DesignError(
