@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from receptance.assign import partial_assignment
+from receptance.cases import load_case
 from receptance.frf import (
     identify,
     match_poles,
@@ -36,13 +37,8 @@ from receptance.system import SecondOrderSystem
 
 
 def case3() -> SecondOrderSystem:
-    """Test case III with M11 = 0.00474 (ERRATA E38)."""
-    return SecondOrderSystem(
-        [[0.00474, 0.0002767], [0.0002767, 0.000168]],
-        [[0.012, 0.0004], [0.0004, 0.0003]],
-        [[0.4624, -0.1772], [-0.1772, 0.1932]],
-        [[1.0], [0.0]],
-    )
+    """Test case III as the built-in case file gives it (M11 = 0.00474, ERRATA E38)."""
+    return load_case("case3").system
 
 
 def chain() -> SecondOrderSystem:

@@ -22,16 +22,14 @@ from receptance.frf import (
 )
 from receptance.system import SecondOrderSystem
 
+from .conftest import CASE3_C, CASE3_K, CASE3_M
+
 HAVE_PYUFF = importlib.util.find_spec("pyuff") is not None
 
 
 def case3() -> SecondOrderSystem:
-    return SecondOrderSystem(
-        [[0.00474, 0.0002767], [0.0002767, 0.000168]],
-        [[0.012, 0.0004], [0.0004, 0.0003]],
-        [[0.4624, -0.1772], [-0.1772, 0.1932]],
-        [[1.0], [0.0]],
-    )
+    """Test case III (M11 = 0.00474, ERRATA E38), from the shared test data."""
+    return SecondOrderSystem(CASE3_M, CASE3_C, CASE3_K, [[1.0], [0.0]])
 
 
 def three_dof(B=None) -> SecondOrderSystem:

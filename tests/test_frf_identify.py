@@ -22,18 +22,15 @@ from receptance.frf import (
 from receptance.plots.frf import plot_fit, plot_noise_study, plot_stabilisation
 from receptance.system import ReceptanceModel, SecondOrderSystem
 
+from .conftest import CASE3_C, CASE3_K, CASE3_M
+
 CASE3_BAND = (0.2, 10.0, 0.01)  # Hz: both modes (1.2 Hz, 6.1 Hz) inside
 CHAIN_BAND = (0.1, 4.0, 0.004)  # Hz: all five modes (0.45 .. 3.0 Hz) inside
 
 
 def case3() -> SecondOrderSystem:
-    """Test case III (dissertation §4.2.3 with M11 = 0.00474, ERRATA E38)."""
-    return SecondOrderSystem(
-        [[0.00474, 0.0002767], [0.0002767, 0.000168]],
-        [[0.012, 0.0004], [0.0004, 0.0003]],
-        [[0.4624, -0.1772], [-0.1772, 0.1932]],
-        [[1.0], [0.0]],
-    )
+    """Test case III (M11 = 0.00474, ERRATA E38), from the shared test data."""
+    return SecondOrderSystem(CASE3_M, CASE3_C, CASE3_K, [[1.0], [0.0]])
 
 
 def chain() -> SecondOrderSystem:
