@@ -1,17 +1,19 @@
 """Benchmarks of the closed loop (not tests): ``python3 benchmarks/run.py [--quick]``.
 
 1. Test case I full scheme (continuous FSP at h = 0.01 s, UIO at Ts = 0.1 s, delay 5 s,
-   anti-chattering inverse), 300 s: :func:`receptance.simulate.simulate` against the same
+   anti-chattering inverse), 300 s: :func:`receptance.simulate.simulate` (default engine,
+   after the specialised kernel of this structure was compiled once) against the same
    loop written as a python-control discrete-time ``nlsys``. The nlsys is an independent,
    plain numpy implementation of the equations (plant ZOH step; input delay as a shift
    register in the nlsys state; FSP model, delay line and filter; UIO with its v history;
    feedback; smooth inverse; true dead zone), built from the design matrices only (it
    does not call our runtime objects). The trajectories are compared first (must agree
    to 1e-9), then the wall-time ratio is printed. Both sides get prebuilt objects; ours
-   is timed after one warm-up run (numba compilation is cached on disk, its one-off cost
-   is printed separately).
+   is timed after warm-up runs (numba compilation is cached on disk, its one-off cost
+   is printed separately). The generic compiled kernel is timed beside it.
 2. 1,000 Test case I scenarios (random true break points and model errors on M, C, K) in
-   one batch, 300 s: scenario-steps per second (recording every 1 s).
+   one batch, 300 s: scenario-steps per second (recording every 1 s), default engine and
+   generic kernel, interleaved, best of 3 each.
 3. ``Controller.step`` latency for Test case III (Ts = 1 ms): median and 99th percentile,
    for the compiled controller (the ``Controller`` default) and ``compiled=False`` (the
    numpy blocks).
@@ -129,13 +131,19 @@ def bench_python_control(t_final: float) -> None:
     plant, ctl = build_plant(case), build_controller(case)
     kw = dict(t_final=t_final, h=h, x0=s["x0"], xdot0=s["xdot0"], record_every=h)
     t0 = time.perf_counter()
-    simulate(plant, ctl, **{**kw, "t_final": 1.0})  # compile, or load from the disk cache
-    t_first = time.perf_counter() - t0
-    best = np.inf
+    simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="generic")  # compile or load
+    t_generic_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="specialised")  # write, compile
+    t_spec_first = time.perf_counter() - t0
+    best = {"generic": np.inf, "auto": np.inf}
     for _ in range(5):
-        t0 = time.perf_counter()
-        ours = simulate(plant, ctl, **kw)
-        best = min(best, time.perf_counter() - t0)
+        for eng in best:
+            t0 = time.perf_counter()
+            r = simulate(plant, ctl, **kw, engine=eng)
+            best[eng] = min(best[eng], time.perf_counter() - t0)
+            if eng == "auto":
+                ours = r
     t0 = time.perf_counter()
     ref_np = simulate(plant, ctl, engine="numpy", **kw)
     t_np = time.perf_counter() - t0
@@ -148,12 +156,14 @@ def bench_python_control(t_final: float) -> None:
     X = resp.states[:2].T
     err = float(np.max(np.abs(X - ours.x[:, 0, :])))
     print(f"[1] Test case I full scheme, {t_final:g} s at h = {h} ({T.size - 1} steps), "
-          f"engine {ours.info['engine']}: trajectories agree to {err:.2e} "
-          f"({'OK' if err <= 1e-9 else 'MISMATCH'}; numpy engine vs compiled "
-          f"{np.max(np.abs(ref_np.x - ours.x)):.1e})")
-    print(f"    ours {best * 1e3:.1f} ms (best of 5; first call {t_first:.2f} s incl. cache "
-          f"load/compile), numpy engine {t_np:.3f} s, python-control nlsys {t_pc:.2f} s: "
-          f"ratio {t_pc / best:.0f}x")
+          f"default engine ({ours.info['engine']}, {ours.info['kernel']} kernel): "
+          f"trajectories agree to {err:.2e} ({'OK' if err <= 1e-9 else 'MISMATCH'}; "
+          f"numpy engine vs compiled {np.max(np.abs(ref_np.x - ours.x)):.1e})")
+    print(f"    ours {best['auto'] * 1e3:.1f} ms (best of 5; generic kernel "
+          f"{best['generic'] * 1e3:.1f} ms), numpy engine {t_np:.3f} s, python-control "
+          f"nlsys {t_pc:.2f} s: ratio {t_pc / best['auto']:.0f}x (generic kernel "
+          f"{t_pc / best['generic']:.0f}x); one-off: generic kernel load/compile "
+          f"{t_generic_first:.2f} s, specialised kernel write/compile {t_spec_first:.2f} s")
 
 
 def bench_batch(scenarios: int, t_final: float) -> None:
@@ -167,14 +177,27 @@ def bench_batch(scenarios: int, t_final: float) -> None:
         "simulation.model_error.alpha_C": rng.uniform(-0.05, 0.05, scenarios),
         "simulation.model_error.alpha_K": rng.uniform(-0.05, 0.05, scenarios),
     }
-    simulate_case(case, batch_overrides={k: v[:2] for k, v in over.items()}, t_final=1.0)
+    warm = {k: v[:8] for k, v in over.items()}  # 8+ scenarios: the side-by-side kernel
+    simulate_case(case, batch_overrides=warm, t_final=1.0, engine="generic")
     t0 = time.perf_counter()
-    r = simulate_case(case, batch_overrides=over, t_final=t_final, record_every=1.0)
-    dt = time.perf_counter() - t0
+    simulate_case(case, batch_overrides=warm, t_final=1.0, engine="specialised")
+    t_first = time.perf_counter() - t0
     steps = int(round(t_final / h))
-    print(f"[2] {scenarios} Test case I scenarios x {steps} steps (engine {r.info['engine']}, "
-          f"record every 1 s, {os.cpu_count()} threads): {dt:.2f} s, "
-          f"{scenarios * steps / dt:.3g} scenario-steps/s ({int(r.diverged.sum())} diverged)")
+    best = {"generic": np.inf, "auto": np.inf}
+    for _ in range(3):
+        for eng in best:
+            t0 = time.perf_counter()
+            r = simulate_case(case, batch_overrides=over, t_final=t_final, record_every=1.0,
+                              engine=eng)
+            best[eng] = min(best[eng], time.perf_counter() - t0)
+            if eng == "auto":
+                ours = r
+    rate = scenarios * steps / best["auto"]
+    print(f"[2] {scenarios} Test case I scenarios x {steps} steps (default engine: "
+          f"{ours.info['kernel']} kernel, record every 1 s, {os.cpu_count()} threads): "
+          f"{best['auto']:.2f} s, {rate:.3g} scenario-steps/s (best of 3; generic kernel "
+          f"{scenarios * steps / best['generic']:.3g}; {int(ours.diverged.sum())} diverged; "
+          f"one-off write/compile {t_first:.1f} s)")
 
 
 def bench_latency(calls: int) -> None:

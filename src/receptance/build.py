@@ -216,6 +216,7 @@ def simulate_case(
     t_final: float | None = None,
     record_every: float | None = None,
     method: str = "exact",
+    engine: str = "auto",
 ) -> Result:
     """Simulate ``case``; every value in ``batch_overrides`` gives one scenario per row.
 
@@ -232,6 +233,8 @@ def simulate_case(
     t_final, record_every : float, optional
         Override ``simulation.t_final`` and the recording period.
     method : {"exact", "reference"}
+    engine : {"auto", "numpy", "compiled", "generic", "specialised"}
+        See :func:`receptance.simulate.simulate`.
 
     Returns
     -------
@@ -270,4 +273,5 @@ def simulate_case(
         method=method,  # type: ignore[arg-type]
         progress=progress,
         info={"case": case.name},
+        engine=engine,  # type: ignore[arg-type]
     )

@@ -734,11 +734,20 @@ def write_back(ctl: Any, pack: ControllerPack) -> None:
             est._v_prev = pack.rows(S_VH, m)
 
 
-def run_blocks(*args: Any, threads: int | None = None) -> None:
+def run_blocks(*args: Any, threads: int | None = None, loop: Any = None) -> None:
     """:func:`run_loop` over every block of scenarios, the blocks shared among threads.
 
-    The kernel releases the GIL (``nogil``), so each thread runs its blocks at full
-    speed; ``threads`` defaults to the number of CPUs (at most one per block).
+    The kernel releases the GIL (``nogil``), so each thread runs its blocks at full speed.
+
+    Parameters
+    ----------
+    *args
+        The arguments of :func:`run_loop` after its block arguments (``j0, j1, ...``).
+    threads : int, optional
+        Threads (default: the CPUs this process may use; at most one per block).
+    loop : callable, optional
+        A specialised driver of :mod:`receptance.kernel_gen`, ``loop(b_start, b_end,
+        *args)``, to run instead, the scenarios split evenly among the threads.
     """
     import os
     from concurrent.futures import ThreadPoolExecutor
@@ -748,6 +757,17 @@ def run_blocks(*args: Any, threads: int | None = None) -> None:
         threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
     threads = max(1, min(int(threads), B))
+    if loop is not None:
+        if threads == 1 or B < 8:
+            loop(0, B, *args)
+            return
+        edges = np.linspace(0, B, threads + 1).round().astype(int)
+        with ThreadPoolExecutor(threads) as pool:
+            futs = [pool.submit(loop, int(a), int(b), *args)
+                    for a, b in zip(edges[:-1], edges[1:], strict=True)]
+            for f in futs:
+                f.result()
+        return
     bs = min(BLOCK, -(-B // threads))  # about one block per thread, at most BLOCK wide
     nblk = -(-B // bs)
     threads = min(threads, nblk)

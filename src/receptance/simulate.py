@@ -307,7 +307,7 @@ def simulate(
     divergence_limit: float = 1e6,
     progress: bool = False,
     info: dict[str, Any] | None = None,
-    engine: Literal["auto", "numpy", "compiled"] = "auto",
+    engine: Literal["auto", "numpy", "compiled", "generic", "specialised"] = "auto",
 ) -> Result:
     """Run the closed loop of ``plant`` and ``controller`` for every scenario.
 
@@ -342,14 +342,20 @@ def simulate(
         Show a rich progress bar.
     info : dict, optional
         Stored in :attr:`Result.info`.
-    engine : {"auto", "numpy", "compiled"}
-        ``"compiled"``: the whole loop in one compiled kernel (:mod:`receptance.kernel`),
-        parallel over blocks of scenarios, with the same numbers as the numpy loop (to
-        rounding); it runs a :class:`~receptance.controller.Controller` whose blocks it
-        knows (continuous/discrete FSP or none; UIO, reference [15], fixed or no break
-        points), ``method="exact"`` and no disturbance callables. ``"numpy"``: the
-        step-by-step loop that calls ``controller.step``. ``"auto"`` (default): compiled
-        when supported. :attr:`Result.info` ``["engine"]`` says which ran.
+    engine : {"auto", "numpy", "compiled", "generic", "specialised"}
+        ``"compiled"``: the whole loop in one compiled kernel, parallel over the
+        scenarios, with the same numbers as the numpy loop (to rounding); it runs a
+        :class:`~receptance.controller.Controller` whose blocks it knows
+        (continuous/discrete FSP or none; UIO, reference [15], fixed or no break points),
+        ``method="exact"`` and no disturbance callables. Two compiled kernels give the
+        same numbers bit for bit: the generic one (:mod:`receptance.kernel`) and one
+        written out for the controller's structure (:mod:`receptance.kernel_gen`, 2-4x
+        faster, compiled once per structure in seconds and cached on disk). The
+        specialised kernel runs when it is already compiled or the run is long (at least
+        ``kernel_gen.SPECIALISE_MIN_WORK`` scenario-steps); ``"specialised"`` and
+        ``"generic"`` ask for one. ``"numpy"``: the step-by-step loop that calls
+        ``controller.step``. ``"auto"`` (default): compiled when supported.
+        :attr:`Result.info` ``["engine"]`` and ``["kernel"]`` say which ran.
 
     Returns
     -------
@@ -363,8 +369,10 @@ def simulate(
         raise SimulationError(f"t_final must be > 0 s, got {t_final}")
     if method not in ("exact", "reference"):
         raise SimulationError(f"method must be 'exact' or 'reference', got {method!r}")
-    if engine not in ("auto", "numpy", "compiled"):
-        raise SimulationError(f"engine must be 'auto', 'numpy' or 'compiled', got {engine!r}")
+    if engine not in ("auto", "numpy", "compiled", "generic", "specialised"):
+        raise SimulationError(
+            "engine must be 'auto', 'numpy', 'compiled', 'generic' or 'specialised', "
+            f"got {engine!r}")
     steps_of(controller.Ts, h, "the controller sample time Ts")
     c_steps = steps_of(controller.dt, h, "the controller period")
     if c_steps < 1:
@@ -420,7 +428,7 @@ def simulate(
             pack = getattr(controller, "_pack", None) or kernel.pack_controller(controller, B)
             if pack is None:
                 why = "a controller block the kernel does not know"
-        if why is not None and engine == "compiled":
+        if why is not None and engine in ("compiled", "generic", "specialised"):
             raise SimulationError(f"engine='compiled' cannot run this loop: {why}; "
                                   "use engine='numpy' or 'auto'")
     if pack is not None:
@@ -429,6 +437,8 @@ def simulate(
             xi=xi, limit=limit, noise=noise, t_final=t_final, h=h, c_steps=c_steps,
             rec_steps=rec_steps, total=total, n_rec=n_rec, has_dead_zone=plant.has_dead_zone,
             progress=progress, info={"engine": "compiled", "method": method, **(info or {})},
+            kernel_choice={"generic": "generic", "specialised": "specialised"}.get(
+                engine, "auto"),
         )
 
     noise_vals = None
@@ -586,7 +596,8 @@ def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.nda
                        shared: bool, D: np.ndarray, right: np.ndarray, left: np.ndarray,
                        xi: np.ndarray, limit: float, noise: NoiseSpec | None, t_final: float,
                        h: float, c_steps: int, rec_steps: int, total: int, n_rec: int,
-                       has_dead_zone: bool, progress: bool, info: dict[str, Any]) -> Result:
+                       has_dead_zone: bool, progress: bool, info: dict[str, Any],
+                       kernel_choice: str = "auto") -> Result:
     """The loop of :func:`simulate` in the compiled kernel (same numbers as the numpy loop)."""
     from receptance import kernel
 
@@ -624,6 +635,30 @@ def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.nda
         ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
     rights = np.array(right.T, order="C")
     lefts = np.array(left.T, order="C")
+    args = (total, c_steps, rec_steps, float(h), float(limit), st["xi"], st["xnew"],
+            st["uhat"], st["tline"], st["app"], st["gtmp"], st["okr"],
+            np.array(D, dtype=np.int64), rights, lefts, PAd, PBu, int(shared), streams, nidx,
+            sidx, exc, div, div_at, div_step, rec["x"], rec["xdot"], rec["v"], rec["u_hat"],
+            rec["u_bar"], rec["x_f"], rec["xdot_f"], rec["right"], rec["left"], rec["omega"],
+            pack.S, pack.P, pack.I)
+    loop = None
+    if kernel_choice != "generic":
+        from receptance import kernel_gen
+
+        # writing out and compiling a new structure costs seconds: worth it when asked
+        # for, or for a long run; once compiled (cached on disk) it is always used
+        loop = kernel_gen.specialised_loop(
+            pack, shared=bool(shared), has_noise=bool(nidx.shape[0] > 0), batch=B,
+            compile_new=kernel_choice == "specialised"
+            or B * total >= kernel_gen.SPECIALISE_MIN_WORK)
+        if loop is None and kernel_choice == "specialised":
+            raise SimulationError(
+                "engine='specialised': this controller's step is too large to write out "
+                f"(over kernel_gen.MAX_TERMS = {kernel_gen.MAX_TERMS} matrix entries) or no "
+                "folder is writable; use engine='compiled'")
+        if loop is not None:
+            loop.prepare(0, 0, *args)
+    info["kernel"] = "specialised" if loop is not None else "generic"
     chunk = max(1, min(total + 1, 4096))
     bar = None
     if progress:
@@ -636,15 +671,7 @@ def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.nda
     try:
         for j0 in range(0, total + 1, chunk):
             j1 = min(total + 1, j0 + chunk)
-            kernel.run_blocks(
-                j0, j1, total, c_steps, rec_steps, float(h), float(limit),
-                st["xi"], st["xnew"], st["uhat"], st["tline"], st["app"], st["gtmp"],
-                st["okr"], np.array(D, dtype=np.int64), rights, lefts, PAd, PBu, int(shared),
-                streams, nidx, sidx, exc, div, div_at, div_step,
-                rec["x"], rec["xdot"], rec["v"], rec["u_hat"], rec["u_bar"], rec["x_f"],
-                rec["xdot_f"], rec["right"], rec["left"], rec["omega"],
-                pack.S, pack.P, pack.I,
-            )
+            kernel.run_blocks(j0, j1, *args, loop=loop)
             if bar is not None:
                 bar.update(task, completed=j1 - 1)
             if div.all():  # numpy stops at the step where the last scenario diverged
