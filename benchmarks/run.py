@@ -144,6 +144,7 @@ def bench_python_control(t_final: float) -> None:
             best[eng] = min(best[eng], time.perf_counter() - t0)
             if eng == "auto":
                 ours = r
+    simulate(plant, ctl, engine="numpy", **{**kw, "t_final": 1.0})  # compiles Controller.step
     t0 = time.perf_counter()
     ref_np = simulate(plant, ctl, engine="numpy", **kw)
     t_np = time.perf_counter() - t0

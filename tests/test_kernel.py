@@ -65,16 +65,52 @@ def test_case1_full_scheme_batch_with_model_errors_matches_numpy():
         np.testing.assert_allclose(vb, va, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(cb.v, ca.v, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(cb.estimator.right, ca.estimator.right, rtol=1e-12)
+    _assert_same_predictor_state(ca, cb)
+
+
+def _assert_same_predictor_state(ca, cb):
+    """The predictor objects hold the same state after both runs (written back)."""
+    sa, sb = ca.predictor.internal_state(), cb.predictor.internal_state()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert sa[k].shape == sb[k].shape, k
+        scale = max(float(np.max(np.abs(sa[k]), initial=0.0)), 1e-300)
+        assert np.max(np.abs(sa[k] - sb[k]), initial=0.0) <= 1e-12 * scale, k
+    assert any(np.any(v != 0) for v in sb.values())  # moved: a real check
 
 
 def test_case4_discrete_fsp_unstable_plant_matches_numpy():
     case = load_case("case4")
     over = {"simulation.model_error.alpha_C": [0.0, 0.04],
             "plant.dead_zone.right": [[0.5], [0.3]], "plant.dead_zone.left": [[0.5], [0.6]]}
-    a, _ = _run_case(case, "numpy", 30.0, over)
-    b, _ = _run_case(case, "compiled", 30.0, over)
+    a, ca = _run_case(case, "numpy", 30.0, over)
+    b, cb = _run_case(case, "compiled", 30.0, over)
     _assert_same(a, b)
     assert np.max(np.abs(a.omega)) > 1e-3
+    _assert_same_predictor_state(ca, cb)
+
+
+# random measurements: case I stops before the UIO reads v[0] (sample d + 1 = 51), where
+# v[0] = +-1e-18 (zero but for rounding) and its sign, i.e. rounding, decides the gate;
+# in the closed loop omega is ~1e-18 there too, so it does not matter (validation.md N8)
+@pytest.mark.parametrize("name, steps", [("case1", 437), ("case4", 23)])
+def test_compiled_controller_step_then_sync_leaves_the_objects_in_the_numpy_state(name, steps):
+    case = load_case(name)
+    ctls = [build_controller(case, compiled=c) for c in (False, True)]
+    rng = np.random.default_rng(3)
+    for ctl in ctls:
+        ctl.reset(2)
+    for _ in range(steps):
+        x, xd = rng.normal(size=(2, case.n)), rng.normal(size=(2, case.n))
+        u = [ctl.step(x, xd) for ctl in ctls]
+        # (the smooth inverse has slope beta = 1e6 near v = 0: rounding of v times 1e6)
+        np.testing.assert_allclose(u[1], u[0], rtol=1e-10, atol=1e-9)
+    ctls[1].sync()
+    _assert_same_predictor_state(*ctls)
+    np.testing.assert_allclose(ctls[1].estimator.right, ctls[0].estimator.right, rtol=1e-12)
+    # stepping on after a sync continues from the same state in both
+    x, xd = rng.normal(size=(2, case.n)), rng.normal(size=(2, case.n))
+    np.testing.assert_allclose(ctls[1].step(x, xd), ctls[0].step(x, xd), rtol=1e-10, atol=1e-9)
 
 
 @pytest.mark.parametrize("changes", [

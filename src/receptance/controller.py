@@ -118,7 +118,8 @@ class Controller:
         (:func:`receptance.kernel.ctl_step`, the blocks of the compiled simulation loop,
         same numbers as the numpy blocks to rounding); the controller then owns the
         runtime state (:attr:`v`, :attr:`estimates`, ... read it; the predictor and
-        estimator objects hold the design). A predictor or estimator the kernel does not
+        estimator objects hold the design, and :meth:`sync` copies the runtime state
+        into them). A predictor or estimator the kernel does not
         know falls back to the numpy predictor with compiled UIO/feedback steps.
         ``False``: the numpy blocks (each object advances its own state).
 
@@ -339,6 +340,21 @@ class Controller:
         else:
             u = v
         return v, u
+
+    def sync(self) -> None:
+        """Copy the compiled runtime state into the predictor and estimator objects.
+
+        With ``compiled=True`` :meth:`step` advances packed arrays, and the views of this
+        controller read them; the predictor's :meth:`internal_state` and the estimator's
+        own attributes show that state after ``sync()`` (a copy: the next step moves on
+        without them). A no-op for the numpy blocks. :func:`receptance.simulate.simulate`
+        syncs at the end of a compiled run.
+        """
+        if self._pack is not None:
+            from receptance import kernel
+
+            self._pack.calls = self._k
+            kernel.write_back(self, self._pack)
 
     # ------------------------------------------------------------------ views
     def _packed(self, field: str, width: int) -> np.ndarray:

@@ -704,12 +704,10 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
 
 
 def write_back(ctl: Any, pack: ControllerPack) -> None:
-    """Leave ``ctl`` and its estimator in the state the packed controller is in.
-
-    The predictor object keeps its reset state (its internals are not written back).
-    """
+    """Leave ``ctl``, its estimator and its predictor in the state the packed controller is in."""
     n, m = ctl.n, ctl.m
     calls = pack.calls
+    _write_back_predictor(ctl.predictor, pack)
     ctl._v = pack.rows(S_HV, m)
     ctl._u = pack.rows(S_HU, m)
     ctl._xf = pack.rows(S_HXF, n)
@@ -732,6 +730,22 @@ def write_back(ctl: Any, pack: ControllerPack) -> None:
             est._have_prev = samples > 0
         else:
             est._v_prev = pack.rows(S_VH, m)
+
+
+def _write_back_predictor(pred: Any, pack: ControllerPack) -> None:
+    """The predictor's :meth:`set_internal_state` from the packed state after ``calls``."""
+    calls, N, nz = pack.calls, 2 * int(pack.I[H_N]), int(pack.I[H_NZ])
+    par = calls & 1
+    if pack.pkind == P_CFSP:
+        d = int(pack.I[H_D])
+        # slot q holds the model state of the last call k = q (mod d); oldest first
+        # from the slot of the next call
+        order = (calls + np.arange(d)) % d
+        line = np.stack([pack.rows(S_LINE, N, int(q) * N) for q in order], axis=1)
+        pred.set_internal_state({"model": pack.rows(S_XHAT, N, par * N), "delay_line": line,
+                                 "phi": pack.rows(S_Z, nz, par * nz)}, started=calls > 0)
+    elif pack.pkind == P_LTI:
+        pred.set_internal_state(pred.split_state(pack.rows(S_Z, nz, par * nz)))
 
 
 def run_blocks(*args: Any, threads: int | None = None, loop: Any = None) -> None:

@@ -923,6 +923,28 @@ class ContinuousFSP:
             "phi": np.zeros((self._batch, 0)) if self._phi is None else np.array(self._phi.state),
         }
 
+    def set_internal_state(self, state: dict[str, Any], *, started: bool = True) -> None:
+        """Load a state of :meth:`internal_state` (same keys and shapes), e.g. a compiled run's.
+
+        ``started``: :meth:`predict` was called since the last reset (a first-order-hold
+        filter is started from the first measurement only).
+        """
+        N = 2 * self.n
+        model = np.array(state["model"], dtype=float)
+        line = np.array(state["delay_line"], dtype=float)
+        if model.shape != (self._batch, N) or line.shape != (self._batch, self.d, N):
+            raise SimulationError(
+                f"state shapes {model.shape}, {line.shape}; expected ({self._batch}, {N}) "
+                f"and ({self._batch}, {self.d}, {N}) (call reset(batch) first)")
+        self._xhat = model
+        self._xhat_next = np.zeros_like(model)
+        self._line._buf = np.ascontiguousarray(np.moveaxis(line, 1, 0))
+        self._line._pos = 0
+        if self._phi is not None:
+            self._phi.reset(self._batch, np.asarray(state["phi"], dtype=float))
+        self._first = not started
+        self._ready = False
+
     def poles(self) -> np.ndarray:
         """Realised discrete poles: ``eig(Ad)``, ``d * 2n`` zeros (delay line), filter poles."""
         parts = [np.linalg.eigvals(self._Ad).astype(complex), np.zeros(self.d * 2 * self.n)]
@@ -1187,6 +1209,28 @@ class DiscreteFSP:
         for k, s in self._slices.items():
             out[k] = self._c[:, s].copy()
         return out
+
+    def split_state(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """The :meth:`internal_state` dict of a :meth:`state_space` state ``x`` (batch, N)."""
+        x = np.asarray(x, dtype=float)
+        nw = self.l * self.m
+        out = {"v_window": x[:, :nw].reshape(x.shape[0], self.l, self.m).copy()}
+        for k, sl in self._slices.items():
+            out[k] = x[:, nw:][:, sl].copy()
+        return out
+
+    def set_internal_state(self, state: dict[str, Any]) -> None:
+        """Load a state of :meth:`internal_state` (same keys and shapes), e.g. a compiled run's."""
+        win = np.array(state["v_window"], dtype=float)
+        if win.shape != (self._batch, self.l, self.m):
+            raise SimulationError(f"v_window has shape {win.shape}, expected "
+                                  f"({self._batch}, {self.l}, {self.m}) (call reset(batch) first)")
+        self._vbuf[:, : self.l] = win
+        self._vbuf[:, self.l :] = win
+        self._pos = 0
+        for k, sl in self._slices.items():
+            self._c[:, sl] = np.asarray(state[k], dtype=float)
+        self._ready = False
 
     # ------------------------------------------------------------------ analysis
     def state_space(self) -> DiscreteStateSpace:
