@@ -43,14 +43,32 @@ def _pair(case, t_final, overrides=None, **kw):
 def test_case1_batch_side_by_side_lanes_and_tail():
     """9 scenarios: two groups of 4 lanes and one single, per-scenario plants and delays."""
     over = {k: np.concatenate([np.asarray(v)] * 3)[:9] for k, v in BATCH1.items()}
-    a, b = _pair(load_case("case1"), 20.0, over, record_every=0.05)
+    # 50 s = 5,000 steps: two chunks of the loop (locals stored and reloaded between)
+    a, b = _pair(load_case("case1"), 50.0, over, record_every=0.05)
     assert np.max(np.abs(b.right - 1.4)) > 0.1 and len(set(b.delay_steps.tolist())) == 3
 
 
 def test_case4_discrete_fsp_single():
     case = load_case("case4")
-    a, b = _pair(case, 20.0, {"plant.dead_zone.right": [[0.5]]})
+    a, b = _pair(case, 50.0, {"plant.dead_zone.right": [[0.5]]})  # two chunks
     assert np.max(np.abs(b.omega)) > 1e-3
+
+
+def test_case2_two_inputs_single():
+    _pair(load_case("case2"), 10.0)
+
+
+def test_a_kernel_that_fails_to_compile_falls_back_or_is_a_clear_error(monkeypatch):
+    def broken(self, *args):
+        raise RuntimeError("no")
+
+    monkeypatch.setattr(kernel_gen.Specialised, "prepare", broken)
+    monkeypatch.setattr(kernel_gen, "SPECIALISE_MIN_WORK", 0)  # auto tries it
+    case = load_case("case1")
+    r, _ = _run_case(case, "compiled", 1.0)
+    assert r.info["kernel"] == "generic" and "no" in r.info["kernel_error"]
+    with pytest.raises(SimulationError, match="failed to compile"):
+        _run_case(case, "specialised", 1.0)
 
 
 def test_reference15_single():

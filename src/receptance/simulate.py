@@ -657,7 +657,16 @@ def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.nda
                 f"(over kernel_gen.MAX_TERMS = {kernel_gen.MAX_TERMS} matrix entries) or no "
                 "folder is writable; use engine='compiled'")
         if loop is not None:
-            loop.prepare(0, 0, *args)
+            try:
+                loop.prepare(0, 0, *args)
+            except Exception as exc:  # noqa: BLE001 - a generator bug must not stop a run
+                if kernel_choice == "specialised":
+                    raise SimulationError(
+                        f"engine='specialised': the generated kernel {loop.path} failed to "
+                        f"compile ({type(exc).__name__}: {exc}); use engine='compiled' and "
+                        "report this structure") from exc
+                info["kernel_error"] = f"{type(exc).__name__}: {exc}"
+                loop = None
     info["kernel"] = "specialised" if loop is not None else "generic"
     chunk = max(1, min(total + 1, 4096))
     bar = None
