@@ -124,6 +124,18 @@ def test_simulate_json_and_out(capsys, tmp_path):
     assert "run.npz" in files and any(f.endswith(".png") for f in files)
 
 
+def test_simulate_engine_option(capsys):
+    args = ("simulate", "case1", "--set", "simulation.t_final=3", "--no-progress")
+    table = run_ok(capsys, *args, "--engine", "generic")
+    assert "engine: compiled (generic kernel)" in table
+    m_np = json.loads(run_ok(capsys, *args, "--engine", "numpy", "--json"))
+    m_gen = json.loads(run_ok(capsys, *args, "--engine", "generic", "--json"))
+    assert m_np["final_estimates"]["right"] == pytest.approx(m_gen["final_estimates"]["right"],
+                                                             rel=1e-12)
+    code, _, err = run_cli(capsys, *args, "--engine", "fast")
+    assert code == 2 and "engine must be" in err and len(err.strip().splitlines()) == 1
+
+
 def test_simulate_bad_step_is_one_line(capsys):
     code, _, err = run_cli(capsys, "simulate", "case1", "--set", "simulation.step=0.03")
     assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1

@@ -392,6 +392,10 @@ def simulate(
         str | None, typer.Option("--out", help="Folder for run.npz, metrics.json and PNG plots.")
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    engine: Annotated[
+        str, typer.Option(help="auto | numpy | compiled | generic | specialised (the "
+                          "compiled kernels: docs/closed-loop.md).")
+    ] = "auto",
     set_: SetOption = None,
 ) -> None:
     """Simulate a case's closed loop (true plant, delay, dead zone, noise, controller)."""
@@ -399,7 +403,8 @@ def simulate(
     from receptance.cases import load_case
 
     loaded = _guard(lambda: load_case(case, set_ or []))
-    result = _guard(lambda: simulate_case(loaded, progress=progress and not json_))
+    result = _guard(lambda: simulate_case(loaded, progress=progress and not json_,
+                                          engine=engine))
     metrics = result.metrics()
     written = []
     if out:
@@ -420,6 +425,8 @@ def simulate(
     for key, value in metrics.items():
         table.add_row(key, _short(value))
     con.print(table)
+    kernel = result.info.get("kernel")
+    con.print(f"engine: {result.info['engine']}" + (f" ({kernel} kernel)" if kernel else ""))
     if written:
         con.print(f"wrote {len(written)} files to {out}")
 
