@@ -52,7 +52,10 @@ def cache_dir() -> Path:
     env = os.environ.get("RECEPTANCE_KERNEL_CACHE")
     if env:
         return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    home = os.path.expanduser("~")
+    if home.startswith("~"):  # no home folder: the temporary folder
+        return Path(tempfile.gettempdir()) / "receptance-kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache")
     return Path(base) / "receptance" / "kernels"
 
 
