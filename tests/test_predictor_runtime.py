@@ -5,6 +5,8 @@ delay-free state-feedback loop and a zero-delay FSP loop, both stepped with the
 exact ZOH of the plant.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -34,7 +36,10 @@ RNG = np.random.default_rng(7)
 def sampled_gains(sys_, Ts, z_poles):
     """F, G with eig(Ad + Bd [G F]) = z_poles (v = F x' + G x)."""
     zoh = sys_.zoh(Ts)
-    K = -sig.place_poles(zoh.Ad, zoh.Bd, z_poles).gain_matrix
+    with warnings.catch_warnings():
+        # multi-input: the iterations only refine robustness, the poles are placed anyway
+        warnings.filterwarnings("ignore", "Convergence was not reached")
+        K = -sig.place_poles(zoh.Ad, zoh.Bd, z_poles).gain_matrix
     return K[:, sys_.n :], K[:, : sys_.n]
 
 
