@@ -10,14 +10,16 @@ entry and every state in a local variable, compiled once by numba and cached on 
 (keyed by the structure, so gains, models and delays change without recompiling):
 
 - a scenario runs its steps with the whole state in registers; ``W`` scenarios are
-  written side by side, statement by statement, so the compiler can pack them into SIMD
-  lanes (per-scenario branches are written as selects);
+  written side by side, statement by statement, so LLVM's SLP vectoriser (switched on
+  while these functions compile, :meth:`Specialised.prepare`) packs them into SIMD lanes
+  (per-scenario branches are written as selects);
 - every expression has the operands and the order of the generic kernel (the same
   entries, summed in the same order), so both give the same numbers bit for bit; the
   tests compare them.
 
-:func:`specialised_loop` returns the compiled driver, or ``None`` when the structure is
-too large to write out (then the generic kernel runs).
+:func:`specialised_loop` returns the driver, or ``None`` when the structure is too large
+to write out (then the generic kernel runs); :func:`receptance.simulate.simulate` decides
+which kernel runs (``engine``).
 """
 
 from __future__ import annotations
@@ -320,6 +322,15 @@ def _coo_lines(s: _Src, blk: tuple, src: str, dst: str, assign: bool, W: int) ->
                 s(f"{dst}{r}_{w} = {dst}{r}_{w} + {t}")
 
 
+def _store_estimates(s: _Src, i: int, w: int, project: int) -> None:
+    """The new estimates ``tr_``, ``tl_`` (projected to >= 0) into input ``i`` of lane ``w``."""
+    if project:
+        s("tr_ = 0.0 if tr_ < 0.0 else tr_")
+        s("tl_ = 0.0 if tl_ < 0.0 else tl_")
+    s(f"r{i}_{w} = tr_")
+    s(f"l{i}_{w} = tl_")
+
+
 def _controller(s: _Src, st: dict[str, Any], W: int) -> None:
     """One controller call (:func:`kernel._ctl`) on the locals; ``kn`` is its ``k``."""
     n, m, nz = st["n"], st["m"], st["nz"]
@@ -386,11 +397,7 @@ def _controller(s: _Src, st: dict[str, Any], W: int) -> None:
                         s(f"al{i}_{w} = fl_")
                         s(f"tr_ = r{i}_{w} - kr_{i} * (w_ * fr_)")
                         s(f"tl_ = l{i}_{w} + kl_{i} * (w_ * fl_)")
-                        if project:
-                            s("tr_ = 0.0 if tr_ < 0.0 else tr_")
-                            s("tl_ = 0.0 if tl_ < 0.0 else tl_")
-                        s(f"r{i}_{w} = tr_")
-                        s(f"l{i}_{w} = tl_")
+                        _store_estimates(s, i, w, project)
             for w in lanes:
                 for i in range(N):
                     s(f"xp{i}_{w} = me{i}_{w}")
@@ -404,11 +411,7 @@ def _controller(s: _Src, st: dict[str, Any], W: int) -> None:
                     s(f"al{i}_{w} = 1.0 if vp_ < 0.0 else 0.0")
                     s(f"tr_ = r{i}_{w} - kr_{i} * ee_ if vp_ > 0.0 else r{i}_{w}")
                     s(f"tl_ = l{i}_{w} + kl_{i} * ee_ if vp_ < 0.0 else l{i}_{w}")
-                    if project:
-                        s("tr_ = 0.0 if tr_ < 0.0 else tr_")
-                        s("tl_ = 0.0 if tl_ < 0.0 else tl_")
-                    s(f"r{i}_{w} = tr_")
-                    s(f"l{i}_{w} = tl_")
+                    _store_estimates(s, i, w, project)
         s("exc = exc_tab[sq]")
         for w in lanes:
             for i in range(m):
