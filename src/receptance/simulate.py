@@ -349,7 +349,7 @@ def simulate(
         (continuous/discrete FSP or none; UIO, reference [15], fixed or no break points),
         ``method="exact"`` and no disturbance callables. Two compiled kernels give the
         same numbers bit for bit: the generic one (:mod:`receptance.kernel`) and one
-        written out for the controller's structure (:mod:`receptance.kernel_gen`, 2-4x
+        written out for the controller's structure (:mod:`receptance.kernel_gen`, 2-5x
         faster, compiled once per structure in seconds and cached on disk). The
         specialised kernel runs when it is already compiled or the run is long (at least
         ``kernel_gen.SPECIALISE_MIN_WORK`` scenario-steps); ``"specialised"`` and
@@ -429,7 +429,7 @@ def simulate(
             if pack is None:
                 why = "a controller block the kernel does not know"
         if why is not None and engine in ("compiled", "generic", "specialised"):
-            raise SimulationError(f"engine='compiled' cannot run this loop: {why}; "
+            raise SimulationError(f"engine={engine!r} cannot run this loop: {why}; "
                                   "use engine='numpy' or 'auto'")
     if pack is not None:
         return _simulate_compiled(
