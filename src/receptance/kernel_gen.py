@@ -30,6 +30,8 @@ import os
 import sys
 import tempfile
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +49,7 @@ SPECIALISE_MIN_WORK = 500_000_000
 _VERSION = "1"
 _lock = threading.Lock()
 _loaded: dict[str, Any] = {}
+_sources: dict[tuple, tuple[str, str]] = {}
 
 
 def cache_dir() -> Path:
@@ -69,10 +72,8 @@ def _structure(pack: K.ControllerPack, shared: bool, has_noise: bool) -> dict[st
     ptr = int(I[K.H_PTR])
     p = [int(v) for v in I[ptr : ptr + 6]]
     oR, oC, oF = int(I[K.H_ROWS]), int(I[K.H_COLS]), int(I[K.H_FIRST])
-    coo = []
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        coo.append(tuple((int(I[oR + q]), int(I[oC + q]), int(I[oF + q]), q)
-                         for q in range(a, b)))
+    coo = tuple(tuple((int(I[oR + q]), int(I[oC + q]), int(I[oF + q]), q)
+                      for q in range(a, b)) for a, b in zip(p[:-1], p[1:], strict=True))
     return {
         "n": int(I[K.H_N]), "m": int(I[K.H_M]), "pkind": int(I[K.H_PKIND]),
         "ekind": int(I[K.H_EKIND]), "mode": int(I[K.H_MODE]),
@@ -85,36 +86,32 @@ def _structure(pack: K.ControllerPack, shared: bool, has_noise: bool) -> dict[st
 # code generation
 # =============================================================================
 class _Src:
+    """Lines of generated source at an indentation level (``with src.block():`` indents)."""
+
     def __init__(self) -> None:
         self.lines: list[str] = []
-        self.ind = 1
+        self.ind = 0
 
     def __call__(self, text: str) -> None:
         self.lines.append("    " * self.ind + text)
 
-    def block(self) -> _Indent:
-        return _Indent(self)
-
-
-class _Indent:
-    def __init__(self, src: _Src) -> None:
-        self.src = src
-
-    def __enter__(self) -> None:
-        self.src.ind += 1
-
-    def __exit__(self, *a: Any) -> None:
-        self.src.ind -= 1
+    @contextmanager
+    def block(self) -> Iterator[None]:
+        self.ind += 1
+        try:
+            yield
+        finally:
+            self.ind -= 1
 
 
 def _rows_of(entries: tuple) -> list[list[tuple]]:
-    """COO entries grouped by consecutive row (the generic kernel's row runs)."""
+    """COO entries grouped into rows: a row starts at each entry flagged ``first``."""
     out: list[list[tuple]] = []
     for e in entries:
-        if out and out[-1][0][0] == e[0] and not e[2]:
-            out[-1].append(e)
-        else:
+        if e[2] or not out:
             out.append([e])
+        else:
+            out[-1].append(e)
     return out
 
 
@@ -148,16 +145,25 @@ def _carried(st: dict[str, Any], w: int) -> list[tuple[str, str]]:
 
 def _step_source(st: dict[str, Any], W: int, name: str) -> str:
     """Source of ``name(b0, ...)``: scenarios ``b0 .. b0 + W - 1`` over steps ``j0:j1``."""
+    s = _Src()
+    s(f"def {name}(b0, j0, j1, total, c_steps, rec_steps, h, limit, xi, uhat, tline, D, "
+      "right, left, PAd, PBu, noise, nidx, sidx, exc_tab, div, div_at, div_step, "
+      "rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom, S, P, I, calls0):")
+    with s.block():
+        _prologue(s, st, W)
+        s("for j in range(j0, j1):")
+        with s.block():
+            _step(s, st, W)
+        _epilogue(s, st, W)
+    return "\n".join(s.lines)
+
+
+def _prologue(s: _Src, st: dict[str, Any], W: int) -> None:
+    """Layout offsets, parameters, per-scenario plant data and the state into locals."""
     n, m = st["n"], st["m"]
     N = 2 * n
     pkind, ekind = st["pkind"], st["ekind"]
     lanes = range(W)
-    s = _Src()
-    s.ind = 0
-    s(f"def {name}(b0, j0, j1, total, c_steps, rec_steps, h, limit, xi, uhat, tline, D, "
-      "right, left, PAd, PBu, noise, nidx, sidx, exc_tab, div, div_at, div_step, "
-      "rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom, S, P, I, calls0):")
-    s.ind = 1
     # ---- layout and parameters (loaded once per call)
     for f in ("S_HV", "S_HU", "S_HXF", "S_HXDF", "S_XHAT", "S_LINE", "S_Z", "S_LU", "S_R",
               "S_L", "S_OM", "S_AR", "S_AL", "S_VH", "S_XIP", "S_UBAR"):
@@ -214,8 +220,14 @@ def _step_source(st: dict[str, Any], W: int, name: str) -> str:
     s("kd = kn % dd")
     s("kq = kn % ratio")
     s("sq = kn // ratio")
-    s("for j in range(j0, j1):")
-    s.ind = 2
+
+
+def _step(s: _Src, st: dict[str, Any], W: int) -> None:
+    """One base step: sensors, controller call, dead zone, record, delay line, plant."""
+    n, m = st["n"], st["m"]
+    N = 2 * n
+    ekind = st["ekind"]
+    lanes = range(W)
     # ---- sensors
     if st["noise"]:
         s("qn = nidx[j]")
@@ -293,11 +305,12 @@ def _step_source(st: dict[str, Any], W: int, name: str) -> str:
         s(f"dv_{w} = dv_{w} | nd_")
         for i in range(N):
             s(f"x{i}_{w} = xn{i}_{w} if keep_ else x{i}_{w}")
-    # ---- locals back into the arrays
-    s.ind = 1
-    s("par = kn & 1")
 
-    for w in lanes:
+
+def _epilogue(s: _Src, st: dict[str, Any], W: int) -> None:
+    """The state back into the arrays; newly diverged scenarios marked."""
+    s("par = kn & 1")
+    for w in range(W):
         for var, place in _carried(st, w):
             s(f"{place} = {var}")
         s(f"if dv_{w} and not div[b_{w}]:")
@@ -305,8 +318,8 @@ def _step_source(st: dict[str, Any], W: int, name: str) -> str:
             s(f"div[b_{w}] = True")
             s(f"div_step[b_{w}] = ds_{w}")
             s(f"div_at[b_{w}] = ds_{w} * h + h")
-    s("return kn")
-    return "\n".join(s.lines)
+
+
 
 
 def _coo_lines(s: _Src, blk: tuple, src: str, dst: str, assign: bool, W: int) -> None:
@@ -316,7 +329,7 @@ def _coo_lines(s: _Src, blk: tuple, src: str, dst: str, assign: bool, W: int) ->
         terms = [f"v_{q} * {src}{c}_{{w}}" for (_, c, _, q) in run]
         for w in range(W):
             t = " + ".join(terms).format(w=w)
-            if assign and run[0][2]:
+            if assign:
                 s(f"{dst}{r}_{w} = {t}")
             else:
                 s(f"{dst}{r}_{w} = {dst}{r}_{w} + {t}")
@@ -586,8 +599,14 @@ def specialised_loop(pack: K.ControllerPack, *, shared: bool, has_noise: bool,
     st = _structure(pack, shared, has_noise)
     if _terms(st) > MAX_TERMS:
         return None
-    src = module_source(st, WIDTH if batch >= 8 else 1)
-    key = hashlib.sha256(src.encode()).hexdigest()[:16]
+    width = WIDTH if batch >= 8 else 1
+    # writing the source costs milliseconds: once per structure in this process
+    skey = (tuple(st.items()), width)
+    with _lock:
+        if skey not in _sources:
+            src = module_source(st, width)
+            _sources[skey] = (src, hashlib.sha256(src.encode()).hexdigest()[:16])
+        src, key = _sources[skey]
     name = f"receptance_kernel_{key}"
     roots = (cache_dir(), Path(tempfile.gettempdir()) / "receptance-kernels")
     with _lock:
