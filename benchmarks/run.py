@@ -122,6 +122,19 @@ def _nlsys_case1(case, h: float, t_final: float):
     return sys_, x0
 
 
+def _best_interleaved(rounds: int, run):
+    """Best wall times of ``run("generic")`` and ``run("auto")``, alternated; last auto result."""
+    best = {"generic": np.inf, "auto": np.inf}
+    for _ in range(rounds):
+        for eng in best:
+            t0 = time.perf_counter()
+            r = run(eng)
+            best[eng] = min(best[eng], time.perf_counter() - t0)
+            if eng == "auto":
+                ours = r
+    return best, ours
+
+
 def bench_python_control(t_final: float) -> None:
     import control
 
@@ -136,14 +149,7 @@ def bench_python_control(t_final: float) -> None:
     t0 = time.perf_counter()
     simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="specialised")  # write, compile
     t_spec_first = time.perf_counter() - t0
-    best = {"generic": np.inf, "auto": np.inf}
-    for _ in range(5):
-        for eng in best:
-            t0 = time.perf_counter()
-            r = simulate(plant, ctl, **kw, engine=eng)
-            best[eng] = min(best[eng], time.perf_counter() - t0)
-            if eng == "auto":
-                ours = r
+    best, ours = _best_interleaved(5, lambda eng: simulate(plant, ctl, **kw, engine=eng))
     simulate(plant, ctl, engine="numpy", **{**kw, "t_final": 1.0})  # compiles Controller.step
     t0 = time.perf_counter()
     ref_np = simulate(plant, ctl, engine="numpy", **kw)
@@ -184,15 +190,8 @@ def bench_batch(scenarios: int, t_final: float) -> None:
     simulate_case(case, batch_overrides=warm, t_final=1.0, engine="specialised")
     t_first = time.perf_counter() - t0
     steps = int(round(t_final / h))
-    best = {"generic": np.inf, "auto": np.inf}
-    for _ in range(3):
-        for eng in best:
-            t0 = time.perf_counter()
-            r = simulate_case(case, batch_overrides=over, t_final=t_final, record_every=1.0,
-                              engine=eng)
-            best[eng] = min(best[eng], time.perf_counter() - t0)
-            if eng == "auto":
-                ours = r
+    best, ours = _best_interleaved(3, lambda eng: simulate_case(
+        case, batch_overrides=over, t_final=t_final, record_every=1.0, engine=eng))
     rate = scenarios * steps / best["auto"]
     print(f"[2] {scenarios} Test case I scenarios x {steps} steps (default engine: "
           f"{ours.info['kernel']} kernel, record every 1 s, {os.cpu_count()} threads): "

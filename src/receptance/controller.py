@@ -353,7 +353,6 @@ class Controller:
         if self._pack is not None:
             from receptance import kernel
 
-            self._pack.calls = self._k
             kernel.write_back(self, self._pack)
 
     # ------------------------------------------------------------------ views

@@ -589,6 +589,11 @@ class ControllerPack:
         o = int(self.I[field]) + first
         return self.S[o : o + count].T.copy()
 
+    def slots(self, field: int, count: int, width: int) -> np.ndarray:
+        """``count`` slots of ``width`` rows from ``field`` on, as a (count, batch, width) copy."""
+        o = int(self.I[field])
+        return np.moveaxis(self.S[o : o + count * width].reshape(count, width, -1), 2, 1).copy()
+
     def set_rows(self, field: int, value: np.ndarray, first: int = 0) -> None:
         """Write (batch, count) values into the state rows of ``field``."""
         value = np.asarray(value, dtype=float)
@@ -723,7 +728,7 @@ def write_back(ctl: Any, pack: ControllerPack) -> None:
         est._adapt_l = pack.rows(S_AL, m) > 0.5
         if pack.ekind == E_UIO:
             nh = est.d + 1
-            est._vhist = np.stack([pack.rows(S_VH, m, q * m) for q in range(nh)])
+            est._vhist = pack.slots(S_VH, nh, m)
             est._pos = samples % nh
             est._k = samples
             est._xi_prev = pack.rows(S_XIP, 2 * n)
@@ -741,7 +746,7 @@ def _write_back_predictor(pred: Any, pack: ControllerPack) -> None:
         # slot q holds the model state of the last call k = q (mod d); oldest first
         # from the slot of the next call
         order = (calls + np.arange(d)) % d
-        line = np.stack([pack.rows(S_LINE, N, int(q) * N) for q in order], axis=1)
+        line = np.moveaxis(pack.slots(S_LINE, d, N)[order], 0, 1)
         pred.set_internal_state({"model": pack.rows(S_XHAT, N, par * N), "delay_line": line,
                                  "phi": pack.rows(S_Z, nz, par * nz)}, started=calls > 0)
     elif pack.pkind == P_LTI:
@@ -771,26 +776,25 @@ def run_blocks(*args: Any, threads: int | None = None, loop: Any = None) -> None
         threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
             os.cpu_count() or 1)
     threads = max(1, min(int(threads), B))
-    if loop is not None:
-        if threads == 1 or B < 8:
-            loop(0, B, *args)
-            return
-        edges = np.linspace(0, B, threads + 1).round().astype(int)
-        with ThreadPoolExecutor(threads) as pool:
-            futs = [pool.submit(loop, int(a), int(b), *args)
-                    for a, b in zip(edges[:-1], edges[1:], strict=True)]
-            for f in futs:
-                f.result()
-        return
-    bs = min(BLOCK, -(-B // threads))  # about one block per thread, at most BLOCK wide
-    nblk = -(-B // bs)
-    threads = min(threads, nblk)
+    if loop is not None:  # scenarios split evenly (small batches: one thread)
+        count = B
+        threads = 1 if B < 8 else threads
+
+        def call(a: int, b: int) -> None:
+            loop(a, b, *args)
+    else:
+        bs = min(BLOCK, -(-B // threads))  # about one block per thread, at most BLOCK wide
+        count = -(-B // bs)
+        threads = min(threads, count)
+
+        def call(a: int, b: int) -> None:
+            run_loop(a, b, bs, *args)
     if threads == 1:
-        run_loop(0, nblk, bs, *args)
+        call(0, count)
         return
-    edges = np.linspace(0, nblk, threads + 1).round().astype(int)
+    edges = np.linspace(0, count, threads + 1).round().astype(int)
     with ThreadPoolExecutor(threads) as pool:
-        futs = [pool.submit(run_loop, int(a), int(b), bs, *args)
+        futs = [pool.submit(call, int(a), int(b))
                 for a, b in zip(edges[:-1], edges[1:], strict=True)]
         for f in futs:
             f.result()
