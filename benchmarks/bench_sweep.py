@@ -12,8 +12,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from receptance.cases import load_case
-from receptance.sweep import run_sweep
+from receptance.studies.cases import load_case
+from receptance.studies.sweep.run import run_sweep
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """Benchmarks of the closed loop (not tests): ``python3 benchmarks/run.py [--quick]``.
 
 1. Test case I full scheme (continuous FSP at h = 0.01 s, UIO at Ts = 0.1 s, delay 5 s,
-   anti-chattering inverse), 300 s: :func:`receptance.simulate.simulate` (default engine,
+   anti-chattering inverse), 300 s: :func:`receptance.simulation.simulate.simulate` (default engine,
    after the specialised kernel of this structure was compiled once) against the same
    loop written as a python-control discrete-time ``nlsys``. The nlsys is an independent,
    plain numpy implementation of the equations (plant ZOH step; input delay as a shift
@@ -35,17 +35,17 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from receptance.build import build_controller, build_plant, simulate_case  # noqa: E402
-from receptance.cases import load_case  # noqa: E402
-from receptance.simulate import simulate  # noqa: E402
+from receptance.simulation.simulate import simulate  # noqa: E402
+from receptance.studies.build import build_controller, build_plant, simulate_case  # noqa: E402
+from receptance.studies.cases import load_case  # noqa: E402
 
 
 def _nlsys_case1(case, h: float, t_final: float):
     """Test case I as a python-control discrete nlsys, written out plainly."""
     import control
 
-    from receptance.lti import discretize
-    from receptance.study import design_gains
+    from receptance.models.lti import discretize
+    from receptance.studies.design import design_gains
 
     p, c, s = case["predictor"], case["compensation"], case["simulation"]
     n = case.n
@@ -59,7 +59,7 @@ def _nlsys_case1(case, h: float, t_final: float):
     right, left = plant.right[0], plant.left[0]
     D = int(round(case.delay / h))
     # FSP: perturbed model (delta) at h, its delay line, the filter phi (first-order hold)
-    from receptance.predictor import design_continuous_filter
+    from receptance.control.predictor import design_continuous_filter
 
     model = case.system.with_changes(delta=p["delta"]).zoh(h)
     Adm, Bdm = np.asarray(model.Ad), np.asarray(model.Bd)

@@ -20,9 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from receptance.assign import partial_assignment
-from receptance.cases import load_case
-from receptance.frf import (
+from receptance.control.assign import partial_assignment
+from receptance.models.frf.identify import (
     identify,
     match_poles,
     noise_study,
@@ -32,8 +31,9 @@ from receptance.frf import (
     write_frf_csv,
     write_frf_uff,
 )
+from receptance.models.system import SecondOrderSystem
 from receptance.plots.frf import plot_fit, plot_noise_study, plot_stabilisation
-from receptance.system import SecondOrderSystem
+from receptance.studies.cases import load_case
 
 
 def case3() -> SecondOrderSystem:

@@ -1,6 +1,7 @@
 """Shared fixtures: the dissertation's test-case systems (§4.2)."""
 
 import os
+from pathlib import Path
 
 # One BLAS thread (before numpy is imported): the matrices are small, and threaded BLAS on a
 # loaded 2-core machine makes scipy's expm many times slower.
@@ -20,7 +21,7 @@ if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
 
 matplotlib.use("Agg")
 
-from receptance.system import SecondOrderSystem  # noqa: E402
+from receptance.models.system import SecondOrderSystem  # noqa: E402
 
 CASE1 = dict(
     M=np.eye(2),
@@ -56,3 +57,17 @@ def sys3() -> SecondOrderSystem:
 @pytest.fixture
 def sys4() -> SecondOrderSystem:
     return SecondOrderSystem(B=[[1.0], [0.0], [0.0]], **CASE4)
+
+
+_TIERS = Path(__file__).parent
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its tier: ``unit``, ``properties`` or ``evals`` (its folder)."""
+    for item in items:
+        try:
+            tier = Path(item.fspath).relative_to(_TIERS).parts[0]
+        except ValueError:
+            continue
+        if tier in ("unit", "properties", "evals"):
+            item.add_marker(getattr(pytest.mark, tier))

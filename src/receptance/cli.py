@@ -63,7 +63,7 @@ def _matrix_str(a: np.ndarray) -> str:
 @app.command()
 def cases() -> None:
     """List the built-in cases."""
-    from receptance.cases import builtin_names, load_case
+    from receptance.studies.cases import builtin_names, load_case
 
     for name in builtin_names():
         typer.echo(f"{name:8s} {load_case(name).description}")
@@ -72,7 +72,7 @@ def cases() -> None:
 @app.command()
 def show(case: CaseArg, set_: SetOption = None) -> None:
     """Print a case's TOML (a starting point for your own case file)."""
-    from receptance.cases import builtin_names, builtin_text, load_case, to_toml
+    from receptance.studies.cases import builtin_names, builtin_text, load_case, to_toml
 
     def run() -> None:
         loaded = load_case(case, set_ or [])
@@ -87,8 +87,8 @@ def show(case: CaseArg, set_: SetOption = None) -> None:
 @app.command()
 def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> None:
     """Design the feedback gains F, G of a case and check them."""
-    from receptance.cases import load_case
-    from receptance.study import design_case
+    from receptance.studies.cases import load_case
+    from receptance.studies.design import design_case
 
     result = _guard(lambda: design_case(load_case(case, set_ or [])))
     if json_:
@@ -174,8 +174,8 @@ def analyze(
     set_: SetOption = None,
 ) -> None:
     """Predict dead-zone limit cycles by harmonic balance (Nyquist of L against -1/N(A))."""
-    from receptance.analysis import analyze_case
-    from receptance.cases import load_case
+    from receptance.studies.analysis import analyze_case
+    from receptance.studies.cases import load_case
 
     loaded = _guard(lambda: load_case(case, set_ or []))
     result = _guard(lambda: analyze_case(loaded, loop))
@@ -245,8 +245,8 @@ def sweep(
     set_: SetOption = None,
 ) -> None:
     """Robustness grid or Monte-Carlo sweep over any case keys (local processes or Dask)."""
-    from receptance.cases import load_case
-    from receptance.sweep import run_sweep
+    from receptance.studies.cases import load_case
+    from receptance.studies.sweep.run import run_sweep
 
     loaded = _guard(lambda: load_case(case, set_ or []))
     result = _guard(
@@ -314,7 +314,7 @@ def frf(
     json_: JsonOption = False,
 ) -> None:
     """Identify a modal model from measured FRFs (pLSCF) and report its poles and fit."""
-    from receptance.frf import identify, read_frf
+    from receptance.models.frf.identify import identify, read_frf
 
     fit = _guard(lambda: identify(_guard(lambda: read_frf(path)), n_modes=n_modes))
     model = fit.model
@@ -370,8 +370,8 @@ def run(
     set_: SetOption = None,
 ) -> None:
     """Run every study of the test cases (or your cases): figures, report.html, summary.json."""
-    from receptance.cases import builtin_names, load_case
-    from receptance.study import run_cases
+    from receptance.pipeline import run_cases
+    from receptance.studies.cases import builtin_names, load_case
 
     specs = _guard(lambda: [load_case(c, set_ or []) for c in (cases_ or builtin_names())])
     summary = _guard(
@@ -399,8 +399,8 @@ def simulate(
     set_: SetOption = None,
 ) -> None:
     """Simulate a case's closed loop (true plant, delay, dead zone, noise, controller)."""
-    from receptance.build import simulate_case
-    from receptance.cases import load_case
+    from receptance.studies.build import simulate_case
+    from receptance.studies.cases import load_case
 
     loaded = _guard(lambda: load_case(case, set_ or []))
     result = _guard(lambda: simulate_case(loaded, progress=progress and not json_,

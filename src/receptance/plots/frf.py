@@ -14,9 +14,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from receptance.errors import DataError
-from receptance.frf import FREQ_UNITS, FRFData, ModalFit, ModalModel, NoiseStudy
-from receptance.frf_data import from_receptance
-from receptance.frf_lscf import StabilisationDiagram
+from receptance.models.frf.data import from_receptance
+from receptance.models.frf.identify import FREQ_UNITS, FRFData, ModalFit, ModalModel, NoiseStudy
+from receptance.models.frf.lscf import StabilisationDiagram
 
 __all__ = ["plot_fit", "plot_noise_study", "plot_stabilisation"]
 

@@ -1,6 +1,7 @@
 """Figures and files of a closed-loop run (floor 5).
 
-:func:`plot_run` draws one figure per signal group of a :class:`~receptance.result.Result`
+:func:`plot_run` draws one figure per signal group of a
+:class:`~receptance.simulation.result.Result`
 (displacements, velocities, ``v`` against ``u_bar``, estimates, ``omega``);
 :func:`save_run` writes the arrays (``run.npz``), the metrics (``metrics.json``) and the
 PNG figures into a folder (what ``receptance simulate CASE --out DIR`` writes).
@@ -14,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.result import Result
+from receptance.simulation.result import Result
 
 __all__ = ["FIGURES", "plot_run", "save_run"]
 

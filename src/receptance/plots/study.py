@@ -1,6 +1,6 @@
 """Figures of the studies of a case: several scenarios on shared axes (floor 5).
 
-Every function takes :class:`~receptance.result.Result` objects (one scenario each, e.g.
+Every function takes :class:`~receptance.simulation.result.Result` objects (one scenario each, e.g.
 ``result.scenario(b)``) with their labels and returns a :class:`matplotlib.figure.Figure`
 built without pyplot (headless, nothing global changes). :func:`save_figure` writes PNG
 (and SVG on request).
@@ -22,7 +22,6 @@ built without pyplot (headless, nothing global changes). :func:`save_figure` wri
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +29,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from receptance.result import Result
+from receptance.simulation.result import Result
+from receptance.studies.units import Units
 
 __all__ = [
     "Units",
@@ -50,34 +50,6 @@ __all__ = [
 _LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 _STYLES = ("-", "--", "-.", ":")
 _WIDTH = 7.4  # inches; 100 dpi -> 740 px
-
-
-@dataclass(frozen=True)
-class Units:
-    """Units for axis labels.
-
-    Attributes
-    ----------
-    dof : list of str
-        Unit of each displacement (``"m"``, ``"rad"``, ``"in"``); empty strings for none.
-    control : str
-        Unit of ``v`` and ``u_bar`` (``"N"``, ``"N·m"``, ``"pdl"``).
-    note : str
-        Free text shown under the figures (e.g. the ``plant.units`` of a user's case).
-    """
-
-    dof: list[str] = field(default_factory=list)
-    control: str = ""
-    note: str = ""
-
-    def x(self, i: int) -> str:
-        """Unit of ``x_i`` (0-based), ``""`` if unknown."""
-        return self.dof[i] if i < len(self.dof) else ""
-
-    def xdot(self, i: int) -> str:
-        """Unit of ``x'_i``."""
-        u = self.x(i)
-        return f"{u}/s" if u else ""
 
 
 def _br(unit: str) -> str:

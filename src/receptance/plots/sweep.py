@@ -1,6 +1,6 @@
 """Figures of sweeps: stability/performance maps, marginals, Monte-Carlo histograms.
 
-Floor 5. Every function takes a :class:`receptance.sweep.SweepResult`, returns a
+Floor 5. Every function takes a :class:`receptance.studies.sweep.run.SweepResult`, returns a
 matplotlib ``Figure`` and, given ``path``, saves it as PNG. :func:`sweep_figures` draws the
 figures that suit a sweep and returns their paths with the JSON-ready summary (what the
 HTML report embeds).

@@ -1,0 +1,670 @@
+"""Adaptive break-point estimation: the discrete unknown-input observer and reference [15].
+
+Floor 2. Three runtime blocks, each batched over a leading scenario axis, and one
+pure analysis function:
+
+- :class:`UIOEstimator`: the receptance-based discrete unknown-input observer of
+  eqs. (4.10)-(4.13) with the gated adaptation laws (4.14)-(4.17), signs as corrected
+  in ERRATA E1-E3: ``omega[k-d-1] = Bd^+ (xi[k] - Ad xi[k-1]) - v[k-d-1]`` and, with the
+  break points read as non-negative magnitudes,
+  ``br[k] = br[k-1] - Kr Ts omega`` when ``v[k-d-1] > 0``,
+  ``bl[k] = bl[k-1] + Kl Ts omega`` when ``v[k-d-1] < 0``.
+- :class:`Reference15Estimator`: the comparison scheme of reference [15]
+  (Tao & Kokotovic's adaptive dead-zone inverse) in the form the dissertation uses: it
+  measures the dead-zone output ``ubar`` and integrates ``ubar - v`` with the same gating.
+- :class:`SquareWave`: the persistent-excitation signal added to ``v`` (Test case III).
+- :func:`small_gain_check`: the Appendix C condition, with the numbers a user can read.
+
+Conventions: ``xi = [x; x']``; the virtual control ``v`` is what the feedback asks for
+(after any excitation is added), the estimates parameterise the dead-zone inverse, and
+``ubar`` is the dead-zone output. Break points are magnitudes (``DESIGN.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from receptance.errors import DesignError, SimulationError
+
+__all__ = [
+    "FixedBreakPoints",
+    "Reference15Estimator",
+    "SmallGainReport",
+    "SquareWave",
+    "UIOEstimator",
+    "small_gain_check",
+]
+
+
+# ---------------------------------------------------------------------------- helpers
+def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign):
+    """One UIO observation (numpy); updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place."""
+    w = xi @ PinvT
+    w -= xi_prev @ PAdT
+    w -= sign * vd
+    omega[...] = w
+    np.greater(vd, 0.0, out=ar)
+    np.less(vd, 0.0, out=al)
+    r -= kr * (w * ar)
+    l_ += kl * (w * al)
+    if project:
+        np.maximum(r, 0.0, out=r)
+        np.maximum(l_, 0.0, out=l_)
+
+
+try:  # optional compiled twin of _uio_numpy (same arithmetic, one call: lean 1 kHz loops)
+    import numba as _nb
+
+    @_nb.njit(cache=True)
+    def _uio_compiled(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project,
+                      sign):  # pragma: no cover - compiled
+        B, N = xi.shape
+        m = vd.shape[1]
+        for b in range(B):
+            for i in range(m):
+                w = 0.0
+                for j in range(N):
+                    w += xi[b, j] * PinvT[j, i]
+                w2 = 0.0
+                for j in range(N):
+                    w2 += xi_prev[b, j] * PAdT[j, i]
+                w = w - w2 - sign * vd[b, i]
+                omega[b, i] = w
+                ar[b, i] = vd[b, i] > 0.0
+                al[b, i] = vd[b, i] < 0.0
+                if ar[b, i]:
+                    r[b, i] -= kr[i] * w
+                if al[b, i]:
+                    l_[b, i] += kl[i] * w
+                if project:
+                    if r[b, i] < 0.0:
+                        r[b, i] = 0.0
+                    if l_[b, i] < 0.0:
+                        l_[b, i] = 0.0
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - numba is optional
+    _uio_compiled = None
+    HAVE_NUMBA = False
+
+
+def _per_input(value: Any, m: int, name: str, *, positive: bool) -> np.ndarray:
+    """A per-input vector (scalar broadcast), or a per-scenario (batch, m) array."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DesignError(f"{name} must be numeric, got {value!r}") from None
+    if a.ndim == 0:
+        a = np.full(m, float(a))
+    if a.shape[-1] != m or a.ndim > 2:
+        raise DesignError(
+            f"{name} must have one value per input (m = {m}) or shape (batch, {m}); "
+            f"got shape {a.shape}"
+        )
+    if not np.all(np.isfinite(a)):
+        raise DesignError(f"{name} contains NaN or inf; give finite values")
+    if positive and np.any(a <= 0):
+        raise DesignError(
+            f"{name} must be > 0 (an adaptation gain), got {a.tolist()}; "
+            "a zero or negative gain freezes or reverses the adaptation"
+        )
+    if not positive and np.any(a < 0):
+        raise DesignError(
+            f"{name} must be >= 0: break points are magnitudes (the dead band is "
+            f"-left <= u <= right); got {a.tolist()}"
+        )
+    return a
+
+
+def _check_Ts(Ts: float) -> float:
+    if not np.isfinite(Ts) or Ts <= 0:
+        raise DesignError(f"the sample time Ts must be a positive number of seconds, got {Ts}")
+    return float(Ts)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+def _rows(*arrays: np.ndarray) -> int:
+    """Scenario count implied by per-scenario (2-D) initial values (1 when none is 2-D)."""
+    return max([a.shape[0] for a in arrays if a.ndim == 2] or [1])
+
+
+def _initial(init: np.ndarray, batch: int, name: str) -> np.ndarray:
+    if init.ndim == 2 and init.shape[0] not in (1, batch):
+        raise SimulationError(
+            f"{name} has {init.shape[0]} scenarios but the batch is {batch}; give one row "
+            "per scenario or a single vector"
+        )
+    return np.array(np.broadcast_to(init, (batch, init.shape[-1])), dtype=float)
+
+
+# ------------------------------------------------------------------------- estimators
+class FixedBreakPoints:
+    """Break-point 'estimates' that never change (a dead-zone inverse with known values).
+
+    Parameters
+    ----------
+    right, left : array_like, shape (m,) or (batch, m)
+        Magnitudes ``>= 0``.
+    """
+
+    kind = "fixed"
+    needs_ubar = False
+
+    def __init__(self, right: Any, left: Any) -> None:
+        right = np.asarray(right, dtype=float)
+        self.m = int(np.atleast_1d(right).shape[-1])
+        self._r0 = _per_input(right, self.m, "right break point", positive=False)
+        self._l0 = _per_input(left, self.m, "left break point", positive=False)
+        self.reset(_rows(self._r0, self._l0))
+
+    def reset(self, batch: int = 1) -> None:
+        """Set the estimates to the fixed values for ``batch`` scenarios."""
+        self._r = _initial(self._r0, batch, "right break point")
+        self._l = _initial(self._l0, batch, "left break point")
+
+    @property
+    def right(self) -> np.ndarray:
+        """Right break points, shape (batch, m) (read-only)."""
+        return _readonly(self._r)
+
+    @property
+    def left(self) -> np.ndarray:
+        """Left break points, shape (batch, m) (read-only)."""
+        return _readonly(self._l)
+
+
+class UIOEstimator:
+    """Discrete unknown-input observer with gated break-point adaptation (Chapter 4).
+
+    At every sample instant ``k`` (period ``Ts``) call :meth:`observe` with the measured
+    ``xi[k] = [x; x']``; it forms
+
+    ``omega[k-d-1] = Bd^+ (xi[k] - Ad xi[k-1]) - v[k-d-1]``         (eqs. 4.11-4.12, E1-E2)
+
+    and updates the break-point magnitudes (eqs. 4.14-4.17 with E3)
+
+    ``br[k] = br[k-1] - Kr Ts omega[k-d-1]``  if ``v[k-d-1] > 0``,
+    ``bl[k] = bl[k-1] + Kl Ts omega[k-d-1]``  if ``v[k-d-1] < 0``,
+
+    per input. Then, once the controller has computed ``v[k]`` from these estimates,
+    call :meth:`push` with it. ``d = round(delay / Ts)`` is the nominal delay in samples.
+
+    Parameters
+    ----------
+    Ad, Bd : array_like, shapes (2n, 2n), (2n, m)
+        ZOH model of the *nominal* plant at ``Ts`` (``SecondOrderSystem.zoh(Ts)``).
+    delay_steps : int
+        ``d``, the nominal input delay in samples (``tau = d Ts``).
+    Ts : float
+        Sample time [s].
+    gain_right, gain_left : array_like, shape (m,)
+        Adaptation gains ``Kr, Kl > 0`` per input.
+    initial_right, initial_left : array_like, shape (m,) or (batch, m)
+        Initial estimates (magnitudes ``>= 0``); a 2-D array gives one row per scenario.
+    Bd_pinv : array_like, optional
+        ``Bd^+``; computed with :func:`numpy.linalg.pinv` when omitted.
+    project : bool
+        Keep the estimates non-negative (default). The adaptation law itself can drive an
+        estimate below zero during a transient (the observed ``omega = -v`` inside the dead
+        band, ERRATA E5); a negative magnitude would turn the inverse into a second dead
+        zone, so the estimate is clipped at 0 (a projection onto the admissible set
+        ``b >= 0``). At a true break point ``> 0`` the projection is never active near
+        convergence, so the fixed point of the law is unchanged.
+    omega_sign : {"corrected", "printed"}
+        ``"printed"`` uses eq. (4.11) as printed, ``omega = Bd^+(xi[k] - Ad xi[k-1]) + v``
+        (which measures ``ubar + v``); it exists only to demonstrate ERRATA E1.
+
+    Notes
+    -----
+    Before the first instant there is no ``xi[k-1]``, so nothing is observed at ``k = 0``;
+    the history of ``v`` before the start is zero (the plant input was zero), so no
+    adaptation happens until a control computed by the loop reaches the plant.
+    """
+
+    kind = "uio"
+    needs_ubar = False
+
+    def __init__(
+        self,
+        Ad: Any,
+        Bd: Any,
+        delay_steps: int,
+        Ts: float,
+        gain_right: Any,
+        gain_left: Any,
+        initial_right: Any,
+        initial_left: Any,
+        *,
+        Bd_pinv: Any = None,
+        project: bool = True,
+        omega_sign: Literal["corrected", "printed"] = "corrected",
+    ) -> None:
+        Ad = np.asarray(Ad, dtype=float)
+        Bd = np.asarray(Bd, dtype=float)
+        if Ad.ndim != 2 or Ad.shape[0] != Ad.shape[1] or Bd.ndim != 2 or Bd.shape[0] != Ad.shape[0]:
+            raise DesignError(
+                f"Ad must be square (2n, 2n) and Bd (2n, m); got {Ad.shape} and {Bd.shape}"
+            )
+        if int(delay_steps) != delay_steps or delay_steps < 0:
+            raise DesignError(
+                f"delay_steps must be a whole number of samples >= 0, got {delay_steps}; "
+                "choose Ts so that the delay is a multiple of it"
+            )
+        if omega_sign not in ("corrected", "printed"):
+            raise DesignError(f"omega_sign must be 'corrected' or 'printed', got {omega_sign!r}")
+        self.Ts = _check_Ts(Ts)
+        self.m = Bd.shape[1]
+        self.N = Ad.shape[0]
+        self.d = int(delay_steps)
+        self.Ad = Ad
+        self.Bd = Bd
+        self.Bd_pinv = np.linalg.pinv(Bd) if Bd_pinv is None else np.asarray(Bd_pinv, float)
+        if np.linalg.matrix_rank(Bd) < self.m:
+            raise DesignError("Bd is not full column rank: the inputs are redundant (eq. 4.9)")
+        self.gain_right = _per_input(gain_right, self.m, "gain_right", positive=True)
+        self.gain_left = _per_input(gain_left, self.m, "gain_left", positive=True)
+        if self.gain_right.ndim != 1 or self.gain_left.ndim != 1:
+            raise DesignError("adaptation gains must be one value per input, shape (m,)")
+        self._r0 = _per_input(initial_right, self.m, "initial_right", positive=False)
+        self._l0 = _per_input(initial_left, self.m, "initial_left", positive=False)
+        self.project = bool(project)
+        self.omega_sign = omega_sign
+        # transposes for batch-major products and the fused gains
+        self._AdT = np.ascontiguousarray(Ad.T)
+        self._PinvT = np.ascontiguousarray(self.Bd_pinv.T)
+        self._PAdT = np.ascontiguousarray((self.Bd_pinv @ Ad).T)
+        self._kr = self.gain_right * self.Ts
+        self._kl = self.gain_left * self.Ts
+        self._sign = 1.0 if omega_sign == "corrected" else -1.0
+        self._kernel = _uio_numpy
+        self.reset(_rows(self._r0, self._l0))
+
+    def use_compiled(self, flag: bool = True) -> None:
+        """Use the compiled (numba) observation step when numba is installed (same numbers)."""
+        self._kernel = _uio_compiled if (flag and HAVE_NUMBA) else _uio_numpy
+
+    @classmethod
+    def from_system(
+        cls,
+        system: Any,
+        delay: float,
+        Ts: float,
+        gain_right: Any,
+        gain_left: Any,
+        initial_right: Any,
+        initial_left: Any,
+        **kwargs: Any,
+    ) -> UIOEstimator:
+        """Build from a :class:`~receptance.models.system.SecondOrderSystem` and the delay [s].
+
+        Raises
+        ------
+        DesignError
+            If ``delay`` is not a whole multiple of ``Ts``.
+        """
+        Ts = _check_Ts(Ts)
+        d = delay / Ts
+        if abs(d - round(d)) > 1e-9 * max(1.0, d):
+            raise DesignError(
+                f"the delay {delay} s is not a whole multiple of the observer's Ts = {Ts} s "
+                f"({d:.6g} samples); choose Ts = delay / integer"
+            )
+        zoh = system.zoh(Ts)
+        return cls(
+            zoh.Ad,
+            zoh.Bd,
+            int(round(d)),
+            Ts,
+            gain_right,
+            gain_left,
+            initial_right,
+            initial_left,
+            Bd_pinv=zoh.Bd_pinv,
+            **kwargs,
+        )
+
+    # ---------------------------------------------------------------- runtime
+    def reset(self, batch: int = 1) -> None:
+        """Start again: initial estimates, zero ``v`` history, no previous ``xi``."""
+        batch = int(batch)
+        if batch < 1:
+            raise SimulationError(f"batch must be >= 1, got {batch}")
+        self._r = _initial(self._r0, batch, "initial_right")
+        self._l = _initial(self._l0, batch, "initial_left")
+        self._vhist = np.zeros((self.d + 1, batch, self.m))  # ring: v[k-1] ... v[k-d-1]
+        self._pos = 0  # slot of v[k-d-1] at the next observe
+        self._xi_prev = np.zeros((batch, self.N))
+        self._have_prev = False
+        self._omega = np.zeros((batch, self.m))
+        self._adapt_r = np.zeros((batch, self.m), dtype=bool)
+        self._adapt_l = np.zeros((batch, self.m), dtype=bool)
+        self._k = 0
+
+    def observe(self, xi: np.ndarray) -> None:
+        """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant."""
+        if self._have_prev:
+            vd = self._vhist[self._pos]  # v[k-d-1]
+            self._kernel(
+                np.ascontiguousarray(xi, dtype=float), self._xi_prev, vd, self._PinvT,
+                self._PAdT, self._kr, self._kl, self._r, self._l, self._omega, self._adapt_r,
+                self._adapt_l, self.project, self._sign,
+            )
+        self._xi_prev[...] = xi
+        self._have_prev = True
+
+    def push(self, v: np.ndarray) -> None:
+        """Store ``v[k]``, the virtual control computed at this instant (held over ``Ts``)."""
+        # the slot just read held v[k-d-1]; it becomes v[k] (read again d+1 instants later)
+        self._vhist[self._pos] = v
+        self._pos = (self._pos + 1) % (self.d + 1)
+        self._k += 1
+
+    # ------------------------------------------------------------------ views
+    @property
+    def right(self) -> np.ndarray:
+        """Estimated right break points ``br_hat[k]``, shape (batch, m) (read-only)."""
+        return _readonly(self._r)
+
+    @property
+    def left(self) -> np.ndarray:
+        """Estimated left break-point magnitudes ``bl_hat[k]``, shape (batch, m) (read-only)."""
+        return _readonly(self._l)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Last observed ``omega[k-d-1]``, shape (batch, m) (read-only)."""
+        return _readonly(self._omega)
+
+    @property
+    def adapted_right(self) -> np.ndarray:
+        """Which inputs adapted ``br_hat`` at the last instant, bool (batch, m) (read-only)."""
+        return _readonly(self._adapt_r)
+
+    @property
+    def adapted_left(self) -> np.ndarray:
+        """Which inputs adapted ``bl_hat`` at the last instant, bool (batch, m) (read-only)."""
+        return _readonly(self._adapt_l)
+
+    def small_gain(self) -> list[SmallGainReport]:
+        """The Appendix C check for every input and side (see :func:`small_gain_check`)."""
+        out = []
+        for side, gains in (("right", self.gain_right), ("left", self.gain_left)):
+            for i, K in enumerate(gains):
+                rep = small_gain_check(float(K), self.Ts, self.d)
+                label = f"{side} break point, input {i + 1}"
+                out.append(SmallGainReport(**{**rep.__dict__, "label": label}))
+        return out
+
+
+class Reference15Estimator:
+    """The comparison scheme of reference [15]: adaptation from the measured ``ubar``.
+
+    Tao & Kokotovic's adaptive dead-zone inverse updates the inverse parameters by
+    integrating the control error ``e = ubar - v`` between the dead-zone output and the
+    desired (virtual) control, gated by the sign of ``v`` (their indicator functions). With
+    the unit-slope dead zone of eq. (2.33) and break points as magnitudes this is, per input,
+    in the Euler form used at the sample period ``Ts``:
+
+    ``br[k] = br[k-1] - Kr Ts (ubar[k-1] - v[k-1])``  if ``v[k-1] > 0``,
+    ``bl[k] = bl[k-1] + Kl Ts (ubar[k-1] - v[k-1])``  if ``v[k-1] < 0``,
+
+    where ``v[k-1]`` is the virtual control held over the last interval and ``ubar[k-1]``
+    the dead-zone output it produced, measured *at the actuator* (before the transport
+    delay). This is the difference the dissertation draws (§4.2.1): [15] needs ``ubar``,
+    the UIO needs only the state and ``v``. Because the measurement is taken before the
+    delay, this loop adapts without the ``d``-sample lag of the UIO.
+
+    Parameters
+    ----------
+    Ts : float
+    gain_right, gain_left : array_like, shape (m,)
+    initial_right, initial_left : array_like, shape (m,) or (batch, m)
+    project : bool
+        Keep the estimates ``>= 0`` (see :class:`UIOEstimator`).
+    """
+
+    kind = "reference15"
+    needs_ubar = True
+
+    def __init__(
+        self,
+        Ts: float,
+        gain_right: Any,
+        gain_left: Any,
+        initial_right: Any,
+        initial_left: Any,
+        *,
+        project: bool = True,
+    ) -> None:
+        self.Ts = _check_Ts(Ts)
+        gr = np.atleast_1d(np.asarray(gain_right, dtype=float))
+        self.m = int(gr.shape[-1])
+        self.gain_right = _per_input(gain_right, self.m, "gain_right", positive=True)
+        self.gain_left = _per_input(gain_left, self.m, "gain_left", positive=True)
+        self._r0 = _per_input(initial_right, self.m, "initial_right", positive=False)
+        self._l0 = _per_input(initial_left, self.m, "initial_left", positive=False)
+        self.project = bool(project)
+        self._kr = self.gain_right * self.Ts
+        self._kl = self.gain_left * self.Ts
+        self.reset(_rows(self._r0, self._l0))
+
+    def reset(self, batch: int = 1) -> None:
+        """Initial estimates, no previous ``v``."""
+        batch = int(batch)
+        self._r = _initial(self._r0, batch, "initial_right")
+        self._l = _initial(self._l0, batch, "initial_left")
+        self._v_prev = np.zeros((batch, self.m))
+        self._omega = np.zeros((batch, self.m))
+        self._adapt_r = np.zeros((batch, self.m), dtype=bool)
+        self._adapt_l = np.zeros((batch, self.m), dtype=bool)
+
+    def observe(self, ubar: np.ndarray) -> None:
+        """Adapt from ``ubar[k-1]``, the dead-zone output of the last held command."""
+        if ubar is None:
+            raise SimulationError(
+                "the reference [15] scheme needs the measured dead-zone output: "
+                "call step(x, xdot, ubar=...)"
+            )
+        vp = self._v_prev
+        e = ubar - vp
+        self._omega = e
+        ar = vp > 0
+        al = vp < 0
+        self._adapt_r = ar
+        self._adapt_l = al
+        self._r -= np.where(ar, self._kr * e, 0.0)
+        self._l += np.where(al, self._kl * e, 0.0)
+        if self.project:
+            np.maximum(self._r, 0.0, out=self._r)
+            np.maximum(self._l, 0.0, out=self._l)
+
+    def push(self, v: np.ndarray) -> None:
+        """Store ``v[k]`` (held over the next interval)."""
+        self._v_prev = np.array(v, dtype=float)
+
+    right = UIOEstimator.right
+    left = UIOEstimator.left
+    omega = UIOEstimator.omega
+    adapted_right = UIOEstimator.adapted_right
+    adapted_left = UIOEstimator.adapted_left
+
+
+# ------------------------------------------------------------------------- excitation
+@dataclass(frozen=True)
+class SquareWave:
+    """Persistent-excitation square wave added to ``v`` (Test case III).
+
+    ``A`` on the first half of each period, ``-A`` on the second, for ``0 <= t < duration``;
+    zero afterwards.
+
+    Parameters
+    ----------
+    amplitude : float
+    frequency : float
+        [Hz], > 0.
+    duration : float
+        [s], may be ``inf``.
+    """
+
+    amplitude: float
+    frequency: float
+    duration: float = float("inf")
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.amplitude):
+            raise DesignError(f"excitation amplitude must be finite, got {self.amplitude}")
+        if not np.isfinite(self.frequency) or self.frequency <= 0:
+            raise DesignError(f"excitation frequency must be > 0 Hz, got {self.frequency}")
+        if not self.duration >= 0:
+            raise DesignError(f"excitation duration must be >= 0 s, got {self.duration}")
+
+    def __call__(self, t: float) -> float:
+        """The signal at time ``t`` [s]."""
+        if t >= self.duration or t < 0:
+            return 0.0
+        phase = (t * self.frequency) % 1.0
+        # a phase within rounding of 1 is the start of the next period
+        if phase > 1.0 - 1e-9:
+            phase = 0.0
+        return self.amplitude if phase < 0.5 else -self.amplitude
+
+
+# --------------------------------------------------------------------- Appendix C
+@dataclass(frozen=True)
+class SmallGainReport:
+    """Result of the Appendix C check for one gain.
+
+    Attributes
+    ----------
+    gain, Ts : float
+    delay_steps : int
+    spectral_radius : float
+        Largest pole magnitude of ``P(z) = z^-1 / (1 - z^-1 + K Ts z^(-d-1))``.
+    stable : bool
+        ``spectral_radius < 1``.
+    norm_times_d : float
+        ``||P(z)(1 - z^-1)||_inf * d``.
+    satisfied : bool
+        ``stable and norm_times_d < 1`` (the sufficient condition).
+    peak_frequency : float
+        Normalised frequency [rad/sample] of the peak.
+    label : str
+    """
+
+    gain: float
+    Ts: float
+    delay_steps: int
+    spectral_radius: float
+    stable: bool
+    norm_times_d: float
+    satisfied: bool
+    peak_frequency: float
+    label: str = ""
+
+    @property
+    def text(self) -> str:
+        """A sentence a user can read (the condition is sufficient only)."""
+        head = f"{self.label}: " if self.label else ""
+        s = (
+            f"{head}K Ts = {self.gain * self.Ts:.4g}, d = {self.delay_steps}: P(z) is "
+            f"{'stable' if self.stable else 'UNSTABLE'} (spectral radius "
+            f"{self.spectral_radius:.4f}); ||P(z)(1 - z^-1)||_inf d = {self.norm_times_d:.4g}"
+        )
+        if self.satisfied:
+            return s + " < 1: the small-gain condition of Appendix C holds."
+        if not self.stable:
+            return s + ": the envelope recursion itself is unstable; reduce the gain."
+        return (
+            s + " >= 1: the sufficient small-gain condition is not met. It is conservative "
+            "(it allows arbitrary adaptation gaps); the built-in test cases all violate it "
+            "and still converge (ERRATA E11), so check convergence in simulation."
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "label": self.label,
+            "gain": self.gain,
+            "Ts": self.Ts,
+            "delay_steps": self.delay_steps,
+            "spectral_radius": self.spectral_radius,
+            "stable": self.stable,
+            "norm_times_d": self.norm_times_d,
+            "satisfied": self.satisfied,
+            "text": self.text,
+        }
+
+
+def small_gain_check(
+    gain: float, Ts: float, delay_steps: int, *, grid: int = 8192
+) -> SmallGainReport:
+    """The Appendix C convergence condition for one adaptation gain.
+
+    ``P(z) = z^-1 / (1 - z^-1 + K Ts z^(-d-1))`` must be stable, and the sufficient
+    small-gain condition is ``||P(z)(1 - z^-1)||_inf d < 1``.
+
+    Parameters
+    ----------
+    gain : float
+        ``K > 0``.
+    Ts : float
+        Sample time [s].
+    delay_steps : int
+        ``d``.
+    grid : int
+        Frequency points on ``[0, pi]`` before the peak is refined.
+
+    Returns
+    -------
+    SmallGainReport
+        The numbers, and a ``text`` that says the condition is sufficient only.
+    """
+    from scipy.optimize import minimize_scalar
+
+    if not np.isfinite(gain) or gain <= 0:
+        raise DesignError(f"the adaptation gain must be > 0, got {gain}")
+    Ts = _check_Ts(Ts)
+    if int(delay_steps) != delay_steps or delay_steps < 0:
+        raise DesignError(f"delay_steps must be a whole number >= 0, got {delay_steps}")
+    d = int(delay_steps)
+    kt = gain * Ts
+    # z^(d+1) P(z) form: denominator z^(d+1) - z^d + K Ts
+    den = np.zeros(d + 2)
+    den[0], den[1] = 1.0, -1.0
+    den[-1] += kt
+    rho = float(np.max(np.abs(np.roots(den))))
+
+    def mag(theta: float | np.ndarray) -> np.ndarray:
+        zi = np.exp(-1j * np.asarray(theta))
+        return np.abs(zi * (1 - zi) / (1 - zi + kt * zi ** (d + 1)))
+
+    th = np.linspace(0.0, np.pi, max(grid, 64 * (d + 2)))
+    vals = mag(th)
+    j = int(np.argmax(vals))
+    lo, hi = th[max(j - 1, 0)], th[min(j + 1, th.size - 1)]
+    peak, wpk = float(vals[j]), float(th[j])
+    if hi > lo:
+        res = minimize_scalar(lambda t: -float(mag(t)), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12})
+        if -res.fun > peak:
+            peak, wpk = float(-res.fun), float(res.x)
+    stable = rho < 1.0
+    nd = peak * d if stable else float("inf")
+    return SmallGainReport(
+        gain=float(gain),
+        Ts=Ts,
+        delay_steps=d,
+        spectral_radius=rho,
+        stable=stable,
+        norm_times_d=nd,
+        satisfied=bool(stable and nd < 1.0),
+        peak_frequency=wpk,
+    )

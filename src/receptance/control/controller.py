@@ -1,0 +1,413 @@
+"""The assembled discrete-time controller: predictor, state feedback, excitation, inverse.
+
+Floor 2. One object, :class:`Controller`, with ``reset(batch)`` and
+``step(x, xdot, ubar=None) -> u_hat`` called every :attr:`Controller.dt`. It knows
+nothing of simulation: the same object runs a simulated loop and a real one.
+
+At each call (time ``t = k dt``):
+
+1. the predictor turns the measurement into the predicted state ``x_f, x_f'``
+   (every ``dt``: a continuous FSP runs at the base step ``h``);
+2. at the sample instants ``t = j Ts`` (every ``Ts / dt`` calls) the estimator observes
+   (UIO: the measured ``xi = [x; x']``; reference [15]: the measured dead-zone output
+   ``ubar``), the virtual control ``v = F x_f' + G x_f`` (+ excitation) is computed from
+   the predicted state and held over ``[j Ts, (j+1) Ts)`` (ERRATA E9), and the dead-zone
+   inverse maps it to the command ``u_hat`` with the current break-point estimates;
+3. the predictor is advanced with the held ``v`` (the predictor model is driven by ``v``,
+   as in eqs. 2.46-2.49; ERRATA E16).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+
+from receptance.control.adaptive import (
+    FixedBreakPoints,
+    Reference15Estimator,
+    SquareWave,
+    UIOEstimator,
+)
+from receptance.errors import DesignError, SimulationError
+
+__all__ = ["Controller", "INVERSES"]
+
+try:  # optional compiled feedback + inverse (same arithmetic as the numpy branch of step)
+    import numba as _nb
+
+    @_nb.njit(cache=True)
+    def _feedback_inverse(xf, xdf, FT, GT, exc, r, l_, beta, mode, v, u):  # pragma: no cover
+        B, n = xf.shape
+        m = FT.shape[1]
+        for b in range(B):
+            for i in range(m):
+                a = 0.0
+                for j in range(n):
+                    a += xdf[b, j] * FT[j, i]
+                g = 0.0
+                for j in range(n):
+                    g += xf[b, j] * GT[j, i]
+                vv = a + g + exc
+                v[b, i] = vv
+                if mode == 0:
+                    s = beta * vv
+                    if s < -l_[b, i]:
+                        s = -l_[b, i]
+                    if s > r[b, i]:
+                        s = r[b, i]
+                    u[b, i] = vv + s
+                elif mode == 1:
+                    u[b, i] = vv + (r[b, i] if vv > 0 else 0.0) - (l_[b, i] if vv < 0 else 0.0)
+                else:
+                    u[b, i] = vv
+
+    _HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    _feedback_inverse = None
+    _HAVE_NUMBA = False
+
+#: Dead-zone inverses a :class:`Controller` can apply.
+INVERSES = ("smooth", "exact", "none")
+
+Estimator = UIOEstimator | Reference15Estimator | FixedBreakPoints
+
+
+def _gain(a: Any, m: int, n: int, name: str) -> np.ndarray:
+    g = np.asarray(a, dtype=float)
+    if g.ndim == 1 and m == 1:
+        g = g[None, :]
+    if g.shape != (m, n):
+        raise DesignError(f"{name} must have shape (m, n) = ({m}, {n}), got {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise DesignError(f"{name} contains NaN or inf")
+    return g
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+class Controller:
+    """Predictor + state feedback + excitation + adaptive dead-zone inverse.
+
+    Parameters
+    ----------
+    F, G : array_like, shape (m, n)
+        Feedback gains, ``v = F x_f' + G x_f``.
+    Ts : float
+        Sample period of the feedback, the estimator and the inverse [s].
+    predictor : Predictor, optional
+        Anything with the :class:`receptance.control.predictor.Predictor` protocol (``dt``,
+        ``reset``, ``predict``, ``update``). ``None``: the measured state is fed back.
+        Its ``dt`` sets :attr:`dt` and must divide ``Ts``.
+    estimator : UIOEstimator, Reference15Estimator or FixedBreakPoints, optional
+        Source of the break-point estimates used by the inverse.
+    inverse : {"smooth", "exact", "none"}
+        ``"smooth"``: anti-chattering ``v + sat(beta v)`` (eqs. 3.3-3.4, the default);
+        ``"exact"``: eq. (3.2); ``"none"``: ``u_hat = v``.
+    beta : float
+        Saturation slope of the smooth inverse.
+    excitation : SquareWave or callable, optional
+        ``t -> value`` added to ``v`` on every input.
+    compiled : bool, optional
+        ``True`` (the default when numba is installed): one compiled call per
+        :meth:`step` runs the predictor, the estimator, the feedback and the inverse
+        (:func:`receptance.control.compiled.ctl_step`, the blocks of the compiled simulation loop,
+        same numbers as the numpy blocks to rounding); the controller then owns the
+        runtime state (:attr:`v`, :attr:`estimates`, ... read it; the predictor and
+        estimator objects hold the design, and :meth:`sync` copies the runtime state
+        into them). A predictor or estimator the kernel does not
+        know falls back to the numpy predictor with compiled UIO/feedback steps.
+        ``False``: the numpy blocks (each object advances its own state).
+
+    Attributes
+    ----------
+    dt : float
+        Period at which :meth:`step` must be called [s].
+    """
+
+    def __init__(
+        self,
+        F: Any,
+        G: Any,
+        Ts: float,
+        *,
+        predictor: Any = None,
+        estimator: Estimator | None = None,
+        inverse: Literal["smooth", "exact", "none"] = "smooth",
+        beta: float = 1e6,
+        excitation: SquareWave | Any = None,
+        compiled: bool | None = None,
+    ) -> None:
+        F = np.asarray(F, dtype=float)
+        G = np.asarray(G, dtype=float)
+        if F.ndim == 1:
+            F = F[None, :]
+        if G.ndim == 1:
+            G = G[None, :]
+        m, n = F.shape
+        self.F = _gain(F, m, n, "F")
+        self.G = _gain(G, m, n, "G")
+        self.n, self.m = n, m
+        if not np.isfinite(Ts) or Ts <= 0:
+            raise SimulationError(f"Ts must be a positive sample period [s], got {Ts}")
+        self.Ts = float(Ts)
+        if inverse not in INVERSES:
+            raise DesignError(f"inverse must be one of {INVERSES}, got {inverse!r}")
+        if inverse != "none" and estimator is None:
+            raise DesignError(
+                f"the {inverse} dead-zone inverse needs break points: give an estimator "
+                "(UIOEstimator, Reference15Estimator or FixedBreakPoints) or inverse='none'"
+            )
+        if not np.isfinite(beta) or beta <= 0:
+            raise DesignError(f"beta must be > 0, got {beta}")
+        self.inverse = inverse
+        self.beta = float(beta)
+        self.predictor = predictor
+        self.estimator = estimator
+        if estimator is not None and getattr(estimator, "m", m) != m:
+            raise DesignError(f"the estimator has {estimator.m} inputs, the gains have {m}")
+        for name in ("Ts",):
+            est_Ts = getattr(estimator, name, None)
+            if est_Ts is not None and abs(est_Ts - self.Ts) > 1e-12 * self.Ts:
+                raise DesignError(
+                    f"the estimator runs at Ts = {est_Ts} s but the controller at {self.Ts} s; "
+                    "use one sample period"
+                )
+        if predictor is not None:
+            if predictor.n != n or predictor.m != m:
+                raise DesignError(
+                    f"the predictor is for n={predictor.n}, m={predictor.m}; gains give "
+                    f"n={n}, m={m}"
+                )
+            self.dt = float(predictor.dt)
+        else:
+            self.dt = self.Ts
+        ratio = self.Ts / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise SimulationError(
+                f"Ts = {self.Ts} s is not a whole multiple of the predictor period "
+                f"{self.dt} s; choose Ts = integer * dt"
+            )
+        self.ratio = int(round(ratio))
+        self.excitation = excitation
+        self._FT = np.ascontiguousarray(self.F.T)
+        self._GT = np.ascontiguousarray(self.G.T)
+        self._kind = getattr(estimator, "kind", "none")
+        self.compiled = bool((True if compiled is None else compiled) and _HAVE_NUMBA)
+        self._pack: Any = None
+        self._mode = {"smooth": 0, "exact": 1, "none": 2}[inverse]
+        if self.compiled and hasattr(estimator, "use_compiled"):
+            estimator.use_compiled(True)
+        self.reset(1 if estimator is None else estimator.right.shape[0])
+
+    # ---------------------------------------------------------------- runtime
+    def reset(self, batch: int = 1) -> None:
+        """Start again for ``batch`` scenarios (zero predictor, initial estimates)."""
+        batch = int(batch)
+        if batch < 1:
+            raise SimulationError(f"batch must be >= 1, got {batch}")
+        self.batch = batch
+        if self.predictor is not None:
+            self.predictor.reset(batch)
+        if self.estimator is not None:
+            self.estimator.reset(batch)
+        self._k = 0
+        self._v = np.zeros((batch, self.m))
+        self._u = np.zeros((batch, self.m))
+        self._xf = np.zeros((batch, self.n))
+        self._xdf = np.zeros((batch, self.n))
+        self._xi = np.zeros((batch, 2 * self.n))
+        self._exc = 0.0
+        self._zero = np.zeros((batch, self.m))
+        self._pack = None
+        if self.compiled:
+            from receptance.control import compiled
+
+            self._pack = compiled.pack_controller(self, batch)
+            self._noubar = np.zeros((batch, 0))
+
+    @property
+    def needs_ubar(self) -> bool:
+        """Whether :meth:`step` needs the measured dead-zone output ``ubar``."""
+        return bool(getattr(self.estimator, "needs_ubar", False))
+
+    def step(self, x: np.ndarray, xdot: np.ndarray, ubar: np.ndarray | None = None) -> np.ndarray:
+        """One call: measurement in, command ``u_hat`` (batch, m) out, held over ``dt``.
+
+        Parameters
+        ----------
+        x, xdot : ndarray, shape (batch, n)
+            Measured displacements and velocities now.
+        ubar : ndarray, shape (batch, m), optional
+            Measured dead-zone output of the command held until now (needed by the
+            reference [15] estimator only).
+        """
+        k = self._k
+        if self._pack is not None:
+            return self._step_packed(k, x, xdot, ubar)
+        if self.predictor is not None:
+            xf, xdf = self.predictor.predict(x, xdot)
+        else:
+            xf, xdf = x, xdot
+        if k % self.ratio == 0:
+            est = self.estimator
+            kind = self._kind
+            if kind == "uio":
+                n = self.n
+                xi = self._xi
+                xi[:, :n] = x
+                xi[:, n:] = xdot
+                est.observe(xi)
+            elif kind == "reference15":
+                est.observe(ubar)
+            if self.excitation is not None:
+                self._exc = float(self.excitation((k // self.ratio) * self.Ts))
+            if self.compiled:
+                v = np.empty((self.batch, self.m))
+                u = np.empty((self.batch, self.m))
+                r, lft = (est._r, est._l) if est is not None else (self._zero, self._zero)
+                _feedback_inverse(np.ascontiguousarray(xf), np.ascontiguousarray(xdf),
+                                  self._FT, self._GT, self._exc, r, lft, self.beta,
+                                  self._mode, v, u)
+            else:
+                v, u = self._feedback_numpy(xf, xdf, est)
+            if kind in ("uio", "reference15"):
+                est.push(v)
+            self._v = v
+            self._u = u
+            self._xf = xf
+            self._xdf = xdf
+        if self.predictor is not None:
+            self.predictor.update(self._v)
+        self._k = k + 1
+        return self._u
+
+    def _step_packed(self, k: int, x: Any, xdot: Any, ubar: Any) -> np.ndarray:
+        """:meth:`step` as one compiled call on the packed state."""
+        from receptance.control import compiled
+
+        B, n, m = self.batch, self.n, self.m
+        x = np.ascontiguousarray(x, dtype=float)
+        xdot = np.ascontiguousarray(xdot, dtype=float)
+        for name, a in (("x", x), ("xdot", xdot)):
+            if a.shape != (B, n):
+                raise SimulationError(
+                    f"{name} has shape {a.shape}, expected (batch, {n}) = ({B}, {n}); "
+                    "call reset(batch) to change the batch"
+                )
+        exc = 0.0
+        if k % self.ratio == 0:
+            if self._kind == "reference15":
+                if ubar is None:
+                    raise SimulationError(
+                        "the reference [15] scheme needs the measured dead-zone output: "
+                        "call step(x, xdot, ubar=...)"
+                    )
+                ubar = np.ascontiguousarray(ubar, dtype=float)
+                if ubar.shape != (B, m):
+                    raise SimulationError(f"ubar has shape {ubar.shape}, expected ({B}, {m})")
+            else:
+                ubar = self._noubar
+            if self.excitation is not None:
+                exc = self._exc = float(self.excitation((k // self.ratio) * self.Ts))
+        else:
+            ubar = self._noubar
+        pk = self._pack
+        u = np.empty((B, m))
+        compiled.ctl_step(pk.S, pk.P, pk.I, k, exc, x, xdot, ubar, u)
+        self._k = k + 1
+        pk.calls = k + 1
+        return u
+
+    def _feedback_numpy(
+        self, xf: np.ndarray, xdf: np.ndarray, est: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``v = F x_f' + G x_f`` (+ excitation) and the inverse ``u_hat``, in numpy."""
+        v = xdf @ self._FT
+        v += xf @ self._GT
+        if self.excitation is not None:
+            v += self._exc
+        if self.inverse == "smooth":
+            r, lft = est._r, est._l
+            u = v + np.minimum(np.maximum(self.beta * v, -lft), r)
+        elif self.inverse == "exact":
+            r, lft = est._r, est._l
+            u = v + np.where(v > 0, r, 0.0) - np.where(v < 0, lft, 0.0)
+        else:
+            u = v
+        return v, u
+
+    def sync(self) -> None:
+        """Copy the compiled runtime state into the predictor and estimator objects.
+
+        With ``compiled=True`` :meth:`step` advances packed arrays, and the views of this
+        controller read them; the predictor's :meth:`internal_state` and the estimator's
+        own attributes show that state after ``sync()`` (a copy: the next step moves on
+        without them). A no-op for the numpy blocks. :func:`receptance.simulation.simulate.simulate`
+        syncs at the end of a compiled run.
+        """
+        if self._pack is not None:
+            from receptance.control import compiled
+
+            compiled.write_back(self, self._pack)
+
+    # ------------------------------------------------------------------ views
+    def _packed(self, field: str, width: int) -> np.ndarray:
+        from receptance.control import compiled
+
+        return _ro(self._pack.rows(getattr(compiled, field), width))
+
+    @property
+    def v(self) -> np.ndarray:
+        """Virtual control held now (incl. excitation), shape (batch, m) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HV", self.m)
+        return _ro(self._v)
+
+    @property
+    def u_hat(self) -> np.ndarray:
+        """Command held now, shape (batch, m) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HU", self.m)
+        return _ro(self._u)
+
+    @property
+    def predicted_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_f, x_f')`` used for the held ``v``, each (batch, n) (read-only)."""
+        if self._pack is not None:
+            return self._packed("S_HXF", self.n), self._packed("S_HXDF", self.n)
+        return _ro(np.asarray(self._xf)), _ro(np.asarray(self._xdf))
+
+    @property
+    def estimates(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(right, left)`` break-point estimates (batch, m) used now, or ``None``."""
+        if self.estimator is None:
+            return None
+        if self._pack is not None:
+            return self._packed("S_R", self.m), self._packed("S_L", self.m)
+        return self.estimator.right, self.estimator.left
+
+    @property
+    def omega(self) -> np.ndarray | None:
+        """Last observer signal ``omega`` (batch, m), or ``None`` without an adaptive law."""
+        if self._kind in ("uio", "reference15"):
+            if self._pack is not None:
+                return self._packed("S_OM", self.m)
+            return self.estimator.omega
+        return None
+
+    @property
+    def excitation_value(self) -> float:
+        """Excitation added to the held ``v``."""
+        return self._exc
+
+    def __repr__(self) -> str:
+        pred = type(self.predictor).__name__ if self.predictor is not None else "none"
+        return (
+            f"Controller(n={self.n}, m={self.m}, Ts={self.Ts:g}, dt={self.dt:g}, "
+            f"predictor={pred}, estimator={self._kind}, inverse={self.inverse})"
+        )

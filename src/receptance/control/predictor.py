@@ -1,0 +1,1392 @@
+"""Filtered Smith predictors (FSP) from receptances: filter design and runtime.
+
+Design (pure functions, Appendix B with ERRATA E31-E37):
+
+- :func:`design_continuous_filter` -- ``phi(s) = (1 + a_1 s + ... + a_k s^k) /
+  (tau_f s + 1)^(k+1)``, ``k = 2 v``, with ``1 - phi(j w_i) e^{-j w_i tau} = 0``
+  for ``v`` resonances (B.1-B.6, sign pattern of B.6 corrected as E35).
+- :func:`design_discrete_filter` -- ``phi(z) = (z^m + b_1 z^(m-1) + ... + b_m) /
+  (z - a)^m`` with ``phi(1) = 1`` and ``1 - z^-l phi(z) = 0`` at each pole to
+  cancel (B.7-B.11 corrected as E31-E34), ``m = (number of poles) + 1``.
+- :func:`poles_to_cancel`, :func:`check_interpolation`, :func:`is_internally_stable`.
+
+Runtime (discrete-time state machines over a leading batch axis, the
+:class:`Predictor` protocol): :class:`NoPredictor`, :class:`ContinuousFSP`
+(eqs. 2.46-2.49 realised at a base step ``h``) and :class:`DiscreteFSP`
+(eqs. 2.51-2.62 in the stable form 2.58). :func:`linear_loop` runs a small exact
+sampled-data loop (linear plant, input delay, state feedback through a
+predictor) used to check the Smith-predictor property.
+
+Sign convention: ``v = F x_f' + G x_f`` (closed loop ``M s^2 + (C - B F) s +
+(K - B G)``), ``xi = [x; x']``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb, factorial
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+import scipy.linalg as sla
+
+from receptance.errors import DesignError, SimulationError
+from receptance.models.lti import DelayLine, DiscreteStateSpace, discretize, tf_to_ss
+from receptance.models.system import SecondOrderSystem
+
+__all__ = [
+    "ContinuousFSP",
+    "ContinuousFSPMatrices",
+    "ContinuousFilter",
+    "DiscreteFSP",
+    "DiscreteFilter",
+    "InternalStability",
+    "LoopResponse",
+    "NoPredictor",
+    "Predictor",
+    "check_interpolation",
+    "delay_steps",
+    "design_continuous_filter",
+    "design_discrete_filter",
+    "is_internally_stable",
+    "linear_loop",
+    "poles_to_cancel",
+]
+
+_WHOLE_RTOL = 1e-9
+_COND_MAX = 1e13
+
+
+def _fmt_complex(z: complex) -> str:
+    """A string that ``complex()`` parses back exactly."""
+    z = complex(z)
+    return f"{z.real:.17g}{z.imag:+.17g}j"
+
+
+def delay_steps(delay: float, step: float, delay_name: str = "delay", step_name: str = "h") -> int:
+    """``delay / step`` as a whole number, or raise :class:`SimulationError`.
+
+    Parameters
+    ----------
+    delay : float
+        Delay [s], >= 0.
+    step : float
+        Step [s], > 0.
+    delay_name, step_name : str
+        Names used in the message.
+
+    Returns
+    -------
+    int
+        ``d`` with ``|delay - d step| <= 1e-9 max(delay, step)``.
+    """
+    delay = float(delay)
+    step = float(step)
+    if not np.isfinite(step) or step <= 0:
+        raise SimulationError(f"{step_name} must be a positive finite step [s], got {step}")
+    if not np.isfinite(delay) or delay < 0:
+        raise SimulationError(f"{delay_name} must be finite and >= 0 [s], got {delay}")
+    d = round(delay / step)
+    if abs(delay - d * step) > _WHOLE_RTOL * max(delay, step):
+        raise SimulationError(
+            f"{delay_name} = {delay:.12g} s is not a whole multiple of {step_name} = "
+            f"{step:.12g} s (ratio {delay / step:.12g}); choose {step_name} that divides "
+            f"{delay_name}"
+        )
+    return int(d)
+
+
+# =============================================================================
+# continuous-time filter (Appendix B.1)
+# =============================================================================
+@dataclass(frozen=True, eq=False)
+class ContinuousFilter:
+    """The continuous FSP filter ``phi(s)`` of eq. (2.47)/(B.1).
+
+    Attributes
+    ----------
+    num, den : ndarray
+        Coefficients in ``s``, highest power first. ``num = [a_k, ..., a_1, 1]``,
+        ``den`` is ``(tau_f s + 1)^(k+1)`` expanded.
+    tau : float
+        Delay the filter was designed for [s].
+    tau_f : float
+        Filter time constant [s].
+    resonances : tuple of float
+        The frequencies ``w_i`` [rad/s] where ``1 - phi(j w) e^{-j w tau} = 0``.
+    residuals : dict
+        ``{"interpolation": [|1 - phi(j w_i) e^{-j w_i tau}|, ...], "dc": |phi(0) - 1|}``.
+    """
+
+    num: np.ndarray
+    den: np.ndarray
+    tau: float
+    tau_f: float
+    resonances: tuple[float, ...]
+    residuals: dict[str, Any] = field(default_factory=dict)
+    domain: ClassVar[str] = "s"
+
+    @property
+    def order(self) -> int:
+        """Numerator degree ``k = 2 v`` (the denominator has degree ``k + 1``)."""
+        return len(self.num) - 1
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """``[a_1, ..., a_k]`` of eq. (B.1)."""
+        return self.num[::-1][1:].copy()
+
+    def __call__(self, s: complex | np.ndarray) -> np.ndarray:
+        """``phi(s)`` at one or more points."""
+        s = np.asarray(s, dtype=complex)
+        return np.polyval(self.num, s) / np.polyval(self.den, s)
+
+    def to_control(self) -> Any:
+        """python-control ``TransferFunction`` (continuous time)."""
+        import control
+
+        return control.tf(self.num, self.den)
+
+    def ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A continuous state-space realisation ``(A, B, C, D)`` (controllable form)."""
+        return tf_to_ss(self.num, self.den)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (coefficients highest power first)."""
+        return {
+            "domain": "s",
+            "num": [float(c) for c in self.num],
+            "den": [float(c) for c in self.den],
+            "tau": float(self.tau),
+            "tau_f": float(self.tau_f),
+            "resonances": [float(w) for w in self.resonances],
+            "residuals": _json_residuals(self.residuals),
+        }
+
+
+def _json_residuals(res: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "interpolation": [float(r) for r in res.get("interpolation", [])],
+        "dc": float(res.get("dc", 0.0)),
+    }
+
+
+def design_continuous_filter(tau: float, tau_f: float, resonances: Any) -> ContinuousFilter:
+    """Design ``phi(s) = (1 + a_1 s + ... + a_k s^k) / (tau_f s + 1)^(k+1)`` (Appendix B.1).
+
+    The ``k = 2 v`` coefficients solve ``1 - phi(j w_i) e^{-j w_i tau} = 0`` at each of
+    the ``v`` resonances, i.e. ``1 + sum_l a_l (j w_i)^l = (j tau_f w_i + 1)^(k+1)
+    e^{j w_i tau} = sigma_i + j beta_i`` (B.2-B.5), split into real and imaginary
+    parts. The rows of B.6 are ``Re (j w)^l`` and ``Im (j w)^l``, which gives the sign
+    pattern ``[0, -w^2, 0, +w^4, 0, -w^6, ...]`` (ERRATA E35; the printed ``-w^4``
+    is wrong). ``phi(0) = 1`` holds by construction.
+
+    Parameters
+    ----------
+    tau : float
+        Input delay [s], >= 0.
+    tau_f : float
+        Filter time constant [s], > 0 (trade-off robustness / disturbance rejection).
+    resonances : float or sequence of float
+        Distinct positive frequencies ``w_i`` [rad/s] to cancel (undamped or poorly
+        damped modes). May be empty: ``phi = 1/(tau_f s + 1)``.
+
+    Returns
+    -------
+    ContinuousFilter
+
+    Raises
+    ------
+    DesignError
+        ``tau_f <= 0``, ``tau < 0``, a resonance ``<= 0`` or repeated, or an
+        ill-conditioned system (resonances too close together).
+    """
+    tau = float(tau)
+    tau_f = float(tau_f)
+    if not np.isfinite(tau) or tau < 0:
+        raise DesignError(f"tau must be a finite delay >= 0 [s], got {tau}")
+    if not np.isfinite(tau_f) or tau_f <= 0:
+        raise DesignError(f"tau_f must be > 0 [s] (the filter time constant), got {tau_f}")
+    w = np.atleast_1d(np.asarray(resonances, dtype=float)).ravel()
+    if not np.all(np.isfinite(w)):
+        raise DesignError(f"resonances must be finite, got {w.tolist()}")
+    if np.any(w <= 0):
+        raise DesignError(
+            f"resonances must be > 0 rad/s, got {w.tolist()}; a resonance at 0 is the DC "
+            "condition phi(0) = 1, which always holds"
+        )
+    ws = np.sort(w)
+    if ws.size > 1 and np.any(np.diff(ws) <= 1e-9 * ws[1:]):
+        raise DesignError(f"resonances must be distinct, got {w.tolist()}; give each once")
+    v = w.size
+    k = 2 * v
+    if v:
+        wref = float(np.max(w))
+        ell = np.arange(1, k + 1)
+        powers = (1j * w[:, None] / wref) ** ell[None, :]  # scaled unknowns a_l wref^l
+        target = (1j * tau_f * w + 1) ** (k + 1) * np.exp(1j * w * tau)
+        rows = np.empty((k, k))
+        rhs = np.empty(k)
+        rows[0::2] = powers.imag
+        rows[1::2] = powers.real
+        rhs[0::2] = target.imag
+        rhs[1::2] = target.real - 1.0
+        cond = np.linalg.cond(rows)
+        if not np.isfinite(cond) or cond > _COND_MAX:
+            raise DesignError(
+                f"the interpolation conditions at w = {w.tolist()} are ill-conditioned "
+                f"(condition number {cond:.3g}); use fewer or better separated resonances"
+            )
+        a = np.linalg.solve(rows, rhs) / wref**ell
+    else:
+        a = np.zeros(0)
+    num = np.concatenate([a[::-1], [1.0]])
+    den = np.array([comb(k + 1, i) * tau_f ** (k + 1 - i) for i in range(k + 2)], dtype=float)
+    filt = ContinuousFilter(
+        num=num, den=den, tau=tau, tau_f=tau_f, resonances=tuple(float(x) for x in w)
+    )
+    object.__setattr__(filt, "residuals", check_interpolation(filt))
+    return filt
+
+
+# =============================================================================
+# discrete-time filter (Appendix B.2)
+# =============================================================================
+@dataclass(frozen=True, eq=False)
+class DiscreteFilter:
+    """The discrete FSP filter ``phi(z)`` of eq. (B.7), corrected (E31).
+
+    Attributes
+    ----------
+    num : ndarray
+        ``[1, b_1, ..., b_m]`` (powers of ``z``, highest first).
+    den : ndarray
+        ``(z - a)^m`` expanded, highest power first.
+    delay_steps : int
+        ``l = tau / Ts``.
+    a : float
+        Filter pole, ``0 < a < 1``.
+    poles : ndarray of complex
+        The cancelled z-plane poles, conjugates included.
+    Ts : float or None
+        Sample time [s] if known (for :meth:`to_control`).
+    dc_order : int
+        Multiplicity of the zero of ``1 - z^-l phi(z)`` at ``z = 1`` (1 = ``phi(1) = 1``).
+    residuals : dict
+        ``{"interpolation": [|1 - p^-l phi(p)|, ...], "dc": |phi(1) - 1|}``.
+    """
+
+    num: np.ndarray
+    den: np.ndarray
+    delay_steps: int
+    a: float
+    poles: np.ndarray
+    Ts: float | None = None
+    dc_order: int = 1
+    residuals: dict[str, Any] = field(default_factory=dict)
+    domain: ClassVar[str] = "z"
+
+    @property
+    def order(self) -> int:
+        """``m``, the degree of numerator and denominator."""
+        return len(self.den) - 1
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """``[b_1, ..., b_m]`` of eq. (B.7)."""
+        return self.num[1:].copy()
+
+    def __call__(self, z: complex | np.ndarray) -> np.ndarray:
+        """``phi(z)`` at one or more points."""
+        z = np.asarray(z, dtype=complex)
+        return np.polyval(self.num, z) / np.polyval(self.den, z)
+
+    def error_polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """``1 - z^-l phi(z) = P(z) / Q(z)`` with ``Q = z^l (z - a)^m``.
+
+        Returns
+        -------
+        P, Q : ndarray
+            Coefficients, highest power first (both of degree ``l + m``). ``P``
+            vanishes at every cancelled pole and at ``z = 1``.
+        """
+        Q = np.concatenate([self.den, np.zeros(self.delay_steps)])
+        P = np.polysub(Q, self.num)
+        return np.asarray(P, dtype=float), Q
+
+    def phi_s(self) -> tuple[np.ndarray, np.ndarray]:
+        """``phi_s(z) = (1 - z^-l phi(z)) / beta(z)`` of eq. (2.57).
+
+        ``beta(z)`` is the monic polynomial whose roots are :attr:`poles`.
+
+        Returns
+        -------
+        num, den : ndarray
+            ``P(z) / beta(z)`` (exact polynomial division, remainder dropped; it is
+            at rounding level) and ``z^l (z - a)^m``, highest power first.
+        """
+        P, Q = self.error_polynomials()
+        beta = np.real(np.poly(self.poles)) if self.poles.size else np.ones(1)
+        quo, _ = np.polydiv(P, beta)
+        return np.asarray(quo, dtype=float), Q
+
+    def to_control(self) -> Any:
+        """python-control ``TransferFunction`` in ``z`` (``dt = Ts``, or ``True`` if unknown)."""
+        import control
+
+        return control.tf(self.num, self.den, self.Ts if self.Ts is not None else True)
+
+    def ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A discrete state-space realisation ``(A, B, C, D)`` in chain (Jordan) form.
+
+        ``phi(z) = c_m + sum_j c_(m-j) (z - a)^-j`` with ``c_i`` the Taylor
+        coefficients of the numerator at ``a``; state ``s_j = u / (z - a)^j``:
+        ``A = a I + (ones below the diagonal)``, ``B = e_1``. Its entries are exact
+        (``a`` and 1), which keeps the ``m``-fold pole at ``a`` well conditioned,
+        unlike a companion form.
+        """
+        m = self.order
+        c = np.array(
+            [
+                np.polyval(np.polyder(self.num, i), self.a) / factorial(i)
+                if i
+                else np.polyval(self.num, self.a)
+                for i in range(m + 1)
+            ]
+        )
+        A = self.a * np.eye(m) + np.eye(m, k=-1)
+        B = np.zeros((m, 1))
+        if m:
+            B[0, 0] = 1.0
+        C = c[m - 1 :: -1].reshape(1, m) if m else np.zeros((1, 0))
+        D = np.array([[c[m]]])
+        return A, B, C, D
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (coefficients highest power first; poles as strings)."""
+        return {
+            "domain": "z",
+            "num": [float(c) for c in self.num],
+            "den": [float(c) for c in self.den],
+            "delay_steps": int(self.delay_steps),
+            "a": float(self.a),
+            "Ts": None if self.Ts is None else float(self.Ts),
+            "poles": [_fmt_complex(p) for p in self.poles],
+            "dc_order": int(self.dc_order),
+            "residuals": _json_residuals(self.residuals),
+        }
+
+
+def _normalise_poles(poles: Any) -> np.ndarray:
+    raw = np.atleast_1d(np.asarray(poles, dtype=complex)).ravel()
+    if not np.all(np.isfinite(raw)):
+        raise DesignError("poles to cancel must be finite z-plane values")
+    tol = 1e-9
+    # repeats: the same value twice (a conjugate given with its partner is fine)
+    for i, p in enumerate(raw):
+        for q in raw[:i]:
+            if abs(p - q) <= tol * max(1.0, abs(p)):
+                raise DesignError(
+                    f"pole {_fmt_complex(p)} is given twice; give each pole once "
+                    "(a conjugate pair may be given by one member); repeated poles cannot "
+                    "be cancelled by this filter"
+                )
+    out: list[complex] = []
+    for p in raw:
+        scale = max(1.0, abs(p))
+        p = complex(p.real, 0.0) if abs(p.imag) <= tol * scale else complex(p)
+        for c in (p, np.conj(p)):
+            if not any(abs(c - q) <= tol * scale for q in out):
+                out.append(complex(c))
+    # pair ordering: positive imaginary part first
+    res = np.asarray(out, dtype=complex)
+    if res.size:
+        order = np.lexsort((-res.imag, np.round(res.real, 12), np.round(np.abs(res), 12)))
+        res = res[order]
+    return res
+
+
+def design_discrete_filter(
+    poles: Any,
+    delay_steps: int,
+    a: float,
+    *,
+    Ts: float | None = None,
+    order: int | None = None,
+) -> DiscreteFilter:
+    """Design ``phi(z) = (z^m + b_1 z^(m-1) + ... + b_m) / (z - a)^m`` (Appendix B.2).
+
+    The coefficients solve (B.11, with B.7, B.8, B.10 corrected as ERRATA E31-E33):
+    ``1 + b_1 + ... + b_m = (1 - a)^m`` (``phi(1) = 1``) and, for each pole ``p`` to
+    cancel, ``p^m + b_1 p^(m-1) + ... + b_m = p^l (p - a)^m``, i.e.
+    ``1 - p^-l phi(p) = 0``. A complex pole brings its conjugate (given or not),
+    and the pair gives two real equations, so the ``b`` are real.
+
+    Parameters
+    ----------
+    poles : array_like of complex
+        z-plane poles to cancel (unstable or poorly damped plant poles), e.g. from
+        :func:`poles_to_cancel`. May be empty (then ``phi = 1``).
+    delay_steps : int
+        ``l = tau / Ts >= 1``.
+    a : float
+        Filter pole, ``0 < a < 1``; ``a = e^{-Ts / T_f}`` for a time constant ``T_f``.
+    Ts : float, optional
+        Sample time [s], stored for :meth:`DiscreteFilter.to_control` and checked
+        by :class:`DiscreteFSP`.
+    order : int, optional
+        ``m``; default ``(number of poles) + 1`` as in the dissertation. A larger
+        ``m`` (an extension) spends the extra freedom on a zero of higher
+        multiplicity of ``1 - z^-l phi(z)`` at ``z = 1`` (rejection of ramps and
+        higher-order polynomial disturbances).
+
+    Returns
+    -------
+    DiscreteFilter
+
+    Raises
+    ------
+    DesignError
+        ``a`` outside ``(0, 1)``, ``delay_steps < 1``, a repeated pole, a pole at 0
+        or at ``z = 1``, more poles than ``order - 1``, or an ill-conditioned system.
+    """
+    a = float(a)
+    if not np.isfinite(a) or not 0 < a < 1:
+        raise DesignError(f"a must lie strictly between 0 and 1, got {a}")
+    if int(delay_steps) != delay_steps or delay_steps < 1:
+        raise DesignError(
+            f"delay_steps must be a whole number >= 1 (l = tau / Ts), got {delay_steps}; "
+            "without delay no predictor is needed"
+        )
+    l = int(delay_steps)
+    if Ts is not None and (not np.isfinite(Ts) or Ts <= 0):
+        raise DesignError(f"Ts must be a positive sample time [s], got {Ts}")
+    p = _normalise_poles(poles)
+    for q in p:
+        if abs(q) < 1e-12:
+            raise DesignError("a pole at z = 0 cannot be cancelled (z^-l is singular there)")
+        if abs(q - 1) <= 1e-9:
+            raise DesignError(
+                "a pole at z = 1 (s = 0: a rigid-body mode or integrator) coincides with the "
+                "condition phi(1) = 1 and cannot be cancelled by this filter"
+            )
+    L = p.size
+    if order is not None and int(order) != order:
+        raise DesignError(f"order must be a whole number, got {order}")
+    m = L + 1 if order is None else int(order)
+    if m < L + 1:
+        raise DesignError(
+            f"{L} poles to cancel need a filter of order m >= {L + 1} (m - 1 poles at most "
+            f"for order m); got order={m}: raise the order or cancel fewer poles"
+        )
+    dc_order = m - L
+    rows: list[np.ndarray] = []
+    rhs: list[float] = []
+    # DC conditions: d^q/dz^q [z^l (z - a)^m - N(z)] = 0 at z = 1, q = 0..dc_order-1
+    P0 = np.concatenate([np.array([comb(m, i) * (-a) ** i for i in range(m + 1)]), np.zeros(l)])
+    zm = np.zeros(m + 1)
+    zm[0] = 1.0
+    for q in range(dc_order):
+        # unknown b_j multiplies z^(m-j), j = 1..m
+        row = np.array([_falling(m - j, q) for j in range(1, m + 1)], dtype=float)
+        target = np.polyval(np.polyder(P0, q) if q else P0, 1.0) - np.polyval(
+            np.polyder(zm, q) if q else zm, 1.0
+        )
+        rows.append(row)
+        rhs.append(float(target))
+    for q in p:
+        if q.imag < 0:
+            continue  # its conjugate (present) gives the same two real equations
+        row_c = q ** np.arange(m - 1, -1, -1)
+        t = q**l * (q - a) ** m - q**m
+        rows.append(row_c.real)
+        rhs.append(float(t.real))
+        if q.imag > 0:
+            rows.append(row_c.imag)
+            rhs.append(float(t.imag))
+    Amat = np.asarray(rows)
+    bvec = np.asarray(rhs)
+    if Amat.shape != (m, m):  # pragma: no cover - guarded by the counting above
+        raise DesignError(f"internal: {Amat.shape[0]} conditions for {m} coefficients")
+    scale = np.max(np.abs(Amat), axis=1, keepdims=True)
+    cond = np.linalg.cond(Amat / scale)
+    if not np.isfinite(cond) or cond > _COND_MAX:
+        raise DesignError(
+            f"the cancellation conditions are ill-conditioned (condition number {cond:.3g}); "
+            "poles too close to each other or to z = 1"
+        )
+    b = np.linalg.solve(Amat / scale, bvec / scale[:, 0])
+    num = np.concatenate([[1.0], b])
+    den = np.array([comb(m, i) * (-a) ** i for i in range(m + 1)], dtype=float)
+    filt = DiscreteFilter(
+        num=num,
+        den=den,
+        delay_steps=l,
+        a=a,
+        poles=p,
+        Ts=None if Ts is None else float(Ts),
+        dc_order=dc_order,
+    )
+    object.__setattr__(filt, "residuals", check_interpolation(filt))
+    p.setflags(write=False)
+    return filt
+
+
+def _falling(n: int, q: int) -> float:
+    """Coefficient of ``z^(n - q)`` in ``d^q/dz^q z^n`` (0 when ``q > n``)."""
+    out = 1.0
+    for i in range(q):
+        out *= n - i
+    return out
+
+
+def poles_to_cancel(system: Any, Ts: float, margin: float = 0.0) -> np.ndarray:
+    """z-plane poles ``e^{lambda Ts}`` of the eigenvalues with ``Re lambda >= -margin``.
+
+    Parameters
+    ----------
+    system : ReceptanceModel
+        Anything with ``eig()`` (e.g. :class:`~receptance.models.system.SecondOrderSystem`).
+    Ts : float
+        Sample time [s].
+    margin : float
+        ``>= 0``; 0 selects unstable and undamped eigenvalues (``Re lambda >= 0``,
+        to rounding); a positive margin also selects poorly damped ones.
+
+    Returns
+    -------
+    ndarray of complex
+        Conjugates paired (positive imaginary part first).
+    """
+    if not np.isfinite(Ts) or Ts <= 0:
+        raise DesignError(f"Ts must be a positive sample time [s], got {Ts}")
+    if not np.isfinite(margin) or margin < 0:
+        raise DesignError(f"margin must be >= 0 [1/s], got {margin}")
+    lam = np.asarray(system.eig().values, dtype=complex)
+    tol = 1e-9 * np.maximum(1.0, np.abs(lam))
+    sel = lam[lam.real >= -margin - tol]
+    return np.exp(sel * Ts)
+
+
+def check_interpolation(
+    filt: ContinuousFilter | DiscreteFilter, points: Any = None
+) -> dict[str, Any]:
+    """Residuals of the interpolation conditions of an FSP filter.
+
+    Parameters
+    ----------
+    filt : ContinuousFilter or DiscreteFilter
+    points : array_like, optional
+        Frequencies ``w`` [rad/s] (continuous) or z-plane points (discrete); by
+        default the design points.
+
+    Returns
+    -------
+    dict
+        ``"interpolation"``: ndarray of ``|1 - phi(j w) e^{-j w tau}|`` or
+        ``|1 - p^-l phi(p)|``; ``"dc"``: ``|phi(0) - 1|`` or ``|phi(1) - 1|``.
+    """
+    if isinstance(filt, ContinuousFilter):
+        w = np.asarray(filt.resonances if points is None else points, dtype=float).ravel()
+        s = 1j * w
+        r = np.abs(1 - filt(s) * np.exp(-s * filt.tau))
+        dc = abs(complex(filt(0.0)) - 1)
+        return {"interpolation": r, "dc": float(dc)}
+    if isinstance(filt, DiscreteFilter):
+        z = np.asarray(filt.poles if points is None else points, dtype=complex).ravel()
+        r = np.abs(1 - z ** (-float(filt.delay_steps)) * filt(z))
+        dc = abs(complex(filt(1.0)) - 1)
+        return {"interpolation": r, "dc": float(dc)}
+    raise DesignError(f"expected a ContinuousFilter or DiscreteFilter, got {type(filt)!r}")
+
+
+# =============================================================================
+# runtime predictors
+# =============================================================================
+@runtime_checkable
+class Predictor(Protocol):
+    """What the controller calls every ``dt``: ``predict`` then ``update``."""
+
+    dt: float
+    n: int
+    m: int
+
+    def reset(self, batch: int = 1) -> None:
+        """Zero the internal state for ``batch`` scenarios."""
+        ...
+
+    def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x, xdot: (batch, n) measured now; returns x_f, xdot_f (batch, n) for this instant."""
+        ...
+
+    def update(self, v: np.ndarray) -> None:
+        """v: (batch, m), the virtual control applied (held) over the next dt."""
+        ...
+
+
+@dataclass(frozen=True)
+class InternalStability:
+    """Result of :func:`is_internally_stable`; truthy when stable.
+
+    Attributes
+    ----------
+    stable : bool
+        All realised poles strictly inside the unit circle (by ``margin``).
+    spectral_radius : float
+        ``max |pole|`` of the realised discrete-time predictor.
+    poles : ndarray of complex
+        The realised poles.
+    """
+
+    stable: bool
+    spectral_radius: float
+    poles: np.ndarray
+
+    def __bool__(self) -> bool:
+        return self.stable
+
+
+def is_internally_stable(predictor: Any, margin: float = 0.0) -> InternalStability:
+    """Check that every pole of the realised predictor lies strictly inside the unit circle.
+
+    The runtime predictors are discrete-time realisations, so the test is
+    ``max |pole| < 1 - margin`` (for :class:`ContinuousFSP` the poles are
+    ``e^{lambda h}`` of the continuous ones: left half plane maps inside).
+
+    Parameters
+    ----------
+    predictor : NoPredictor, ContinuousFSP or DiscreteFSP
+        Anything with a ``poles()`` method.
+    margin : float
+        Required distance from the unit circle.
+
+    Returns
+    -------
+    InternalStability
+    """
+    poles = np.asarray(predictor.poles(), dtype=complex)
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    return InternalStability(stable=rho < 1 - margin, spectral_radius=rho, poles=poles)
+
+
+def _as_batch(a: np.ndarray, batch: int, width: int, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.shape != (batch, width):
+        raise SimulationError(
+            f"{name} has shape {a.shape}, expected (batch, {width}) = ({batch}, {width}); "
+            "call reset(batch) to change the batch"
+        )
+    return a
+
+
+class NoPredictor:
+    """Pass-through: ``x_f = x``, ``xdot_f = xdot`` (no delay compensation).
+
+    Parameters
+    ----------
+    n, m : int
+        Degrees of freedom and inputs.
+    dt : float
+        Call period [s].
+    """
+
+    def __init__(self, n: int, m: int, dt: float) -> None:
+        self.n = int(n)
+        self.m = int(m)
+        if not np.isfinite(dt) or dt <= 0:
+            raise SimulationError(f"dt must be a positive period [s], got {dt}")
+        self.dt = float(dt)
+        self.reset(1)
+
+    def reset(self, batch: int = 1) -> None:
+        """Set the batch size (no state)."""
+        self._batch = int(batch)
+
+    def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return copies of ``x`` and ``xdot``."""
+        x = _as_batch(x, self._batch, self.n, "x")
+        xdot = _as_batch(xdot, self._batch, self.n, "xdot")
+        return x.copy(), xdot.copy()
+
+    def update(self, v: np.ndarray) -> None:
+        """Check the shape of ``v``; nothing to store."""
+        _as_batch(v, self._batch, self.m, "v")
+
+    def poles(self) -> np.ndarray:
+        """No state: an empty array."""
+        return np.zeros(0, dtype=complex)
+
+
+@dataclass(frozen=True, eq=False)
+class ContinuousFSPMatrices:
+    """The runtime matrices of a :class:`ContinuousFSP` (:meth:`ContinuousFSP.runtime_matrices`).
+
+    Attributes
+    ----------
+    Ad, Bd : ndarray, shapes (2n, 2n) and (2n, m)
+        Exact ZOH of the perturbed model at ``h``: ``xi_hat[k+1] = Ad xi_hat[k] + Bd v[k]``.
+    d : int
+        Delay-line length in steps (``tau / h``).
+    phi : DiscreteStateSpace or None
+        The discretised filter, applied to the ``2n`` channels of ``e`` (``I ⊗ phi``);
+        ``None`` for the plain Smith predictor (``phi = 1``).
+    phi_siso : DiscreteStateSpace or None
+        The single-channel filter ``phi`` repeats (``phi = I_2n ⊗ phi_siso``).
+    state_offset : ndarray or None, shape of ``phi.B``
+        First-order hold: at the first :meth:`ContinuousFSP.predict` after a reset the
+        filter state starts at ``-state_offset @ e`` (zero continuous state); ``None``
+        for a zero-order hold or no filter.
+    """
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    d: int
+    phi: DiscreteStateSpace | None
+    phi_siso: DiscreteStateSpace | None
+    state_offset: np.ndarray | None
+
+
+class ContinuousFSP:
+    """Continuous-time filtered Smith predictor (eqs. 2.46-2.49) realised at step ``h``.
+
+    ``x_f = x_hat + phi * (x - x_hat(t - tau))`` with the perturbed model
+    ``H_delta`` (eq. 2.43): ``xi_hat' = A_delta xi_hat + B_delta v``. Realisation at
+    step ``h`` (call :meth:`predict`/:meth:`update` every ``h``, ``v`` held over it):
+
+    - ``xi_hat[k+1] = Ad xi_hat[k] + Bd v[k]`` -- exact ZOH of ``(A_delta, B)``
+      (``v`` is piecewise constant);
+    - a delay line of ``d = tau / h`` steps gives ``xi_hat[k - d]``;
+    - ``e[k] = xi[k] - xi_hat[k - d]`` (displacement and velocity) passes through
+      ``phi`` discretised at ``h`` (``hold="zoh"``: ``e`` taken as held over each
+      step, the default; ``"foh"``: linear between samples, more accurate; the
+      filter starts from zero state at the first call after :meth:`reset`);
+    - ``xi_f[k] = xi_hat[k] + (phi e)[k]``.
+
+    With a perfect model and no disturbance ``e = 0`` exactly, so ``xi_f`` is the
+    delay-free model response at every ``h``; the filtering of a nonzero ``e`` is
+    exact only as ``h -> 0`` (O(h) for ZOH, O(h^2) for FOH).
+
+    Parameters
+    ----------
+    model : SecondOrderSystem
+        Nominal model (``M``, ``C``, ``K``, ``B``).
+    delay : float
+        Nominal input delay ``tau`` [s], a whole multiple of ``h``.
+    filt : ContinuousFilter or None
+        The filter; ``None`` gives the plain Smith predictor (``phi = 1``).
+    delta : float
+        Added damping ``delta >= 0`` of ``H_delta = (M s^2 + (delta I + C) s + K)^-1``.
+    h : float
+        Base step [s].
+    hold : {"zoh", "foh"}
+        How ``phi`` is discretised.
+    """
+
+    def __init__(
+        self,
+        model: SecondOrderSystem,
+        delay: float,
+        filt: ContinuousFilter | None,
+        delta: float,
+        h: float,
+        *,
+        hold: str = "zoh",
+    ) -> None:
+        if not np.isfinite(h) or h <= 0:
+            raise SimulationError(f"h must be a positive step [s], got {h}")
+        d = delay_steps(delay, h, "delay", "h")
+        if d < 1:
+            raise SimulationError("delay must be > 0 for a Smith predictor; use NoPredictor")
+        if not np.isfinite(delta) or delta < 0:
+            raise DesignError(f"delta must be finite and >= 0, got {delta}")
+        if filt is not None:
+            if not isinstance(filt, ContinuousFilter):
+                raise DesignError(
+                    f"ContinuousFSP needs a ContinuousFilter (design_continuous_filter), "
+                    f"got {type(filt).__name__}"
+                )
+            if abs(filt.tau - delay) > _WHOLE_RTOL * max(delay, 1.0):
+                raise DesignError(
+                    f"the filter was designed for tau = {filt.tau:g} s but the predictor "
+                    f"delay is {delay:g} s; redesign the filter for this delay"
+                )
+        self.model = model
+        self.delay = float(delay)
+        self.filt = filt
+        self.delta = float(delta)
+        self.dt = float(h)
+        self.h = self.dt
+        self.hold = hold
+        self.n = model.n
+        self.m = model.m
+        self.d = d
+        pert = model.with_changes(delta=self.delta) if self.delta else model
+        zoh = pert.zoh(self.dt)
+        self._Ad = np.array(zoh.Ad)
+        self._Bd = np.array(zoh.Bd)
+        self._Adt = np.ascontiguousarray(self._Ad.T)
+        self._Bdt = np.ascontiguousarray(self._Bd.T)
+        N = 2 * self.n
+        self._phi_siso: DiscreteStateSpace | None = None
+        if filt is None:
+            self._phi: DiscreteStateSpace | None = None
+        else:
+            if hold not in ("zoh", "foh"):
+                raise SimulationError(f"hold must be 'zoh' or 'foh', got {hold!r}")
+            self._phi_siso = discretize(*filt.ss(), self.dt, hold)
+            self._phi = self._phi_siso.repeat(N)
+        self._line = DelayLine(d, N)
+        self.reset(1)
+
+    def runtime_matrices(self) -> ContinuousFSPMatrices:
+        """The matrices :meth:`predict` and :meth:`update` run with (read-only copies).
+
+        Returns
+        -------
+        ContinuousFSPMatrices
+            ZOH model ``Ad``, ``Bd``, delay steps ``d``, the filter (all channels and one
+            channel) and the first-order-hold start data ``state_offset``.
+        """
+        def ro(a: np.ndarray) -> np.ndarray:
+            a = np.array(a, dtype=float)
+            a.setflags(write=False)
+            return a
+
+        phi = self._phi
+        off = None if phi is None or phi.state_offset is None else ro(phi.state_offset)
+        return ContinuousFSPMatrices(ro(self._Ad), ro(self._Bd), int(self.d), phi,
+                                     self._phi_siso, off)
+
+    def reset(self, batch: int = 1) -> None:
+        """Zero the model state, the delay line and the filter state."""
+        batch = int(batch)
+        if batch < 1:
+            raise SimulationError(f"batch must be >= 1, got {batch}")
+        N = 2 * self.n
+        self._batch = batch
+        self._xhat = np.zeros((batch, N))
+        self._xhat_next = np.zeros((batch, N))
+        self._xi = np.zeros((batch, N))
+        self._e = np.zeros((batch, N))
+        self._line.reset(batch)
+        if self._phi is not None:
+            self._phi.reset(batch)
+        self._ready = False
+        self._first = True
+
+    @property
+    def model_state(self) -> np.ndarray:
+        """``xi_hat[k]``, the delay-free model state, shape ``(batch, 2n)`` (read-only)."""
+        v = self._xhat.view()
+        v.setflags(write=False)
+        return v
+
+    def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Filtered prediction ``(x_f, xdot_f)`` from the measurement at this instant."""
+        n = self.n
+        xi = self._xi
+        xi[:, :n] = _as_batch(x, self._batch, n, "x")
+        xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
+        np.subtract(xi, self._line.peek(), out=self._e)
+        if self._first and self._phi is not None and self._phi.state_offset is not None:
+            self._phi.start(self._e)  # FOH: the filter starts from zero continuous state
+        self._first = False
+        corr = self._e.copy() if self._phi is None else self._phi.output(self._e)
+        corr += self._xhat
+        self._ready = True
+        return corr[:, :n], corr[:, n:]
+
+    def update(self, v: np.ndarray) -> None:
+        """Advance by ``h`` with ``v`` held; call after :meth:`predict`."""
+        if not self._ready:
+            raise SimulationError("call predict(x, xdot) before update(v) at each step")
+        v = _as_batch(v, self._batch, self.m, "v")
+        if self._phi is not None:
+            self._phi.advance(self._e)
+        self._line.push(self._xhat)
+        np.matmul(self._xhat, self._Adt, out=self._xhat_next)
+        self._xhat_next += v @ self._Bdt
+        self._xhat, self._xhat_next = self._xhat_next, self._xhat
+        self._ready = False
+
+    def internal_state(self) -> dict[str, np.ndarray]:
+        """Copies of every internal state, each of shape ``(batch, ...)``.
+
+        Keys: ``"model"`` (``xi_hat[k]``), ``"delay_line"`` (``(batch, d, 2n)``, oldest
+        first), ``"phi"`` (filter states; empty for ``phi = 1``).
+        """
+        buf = self._line._buf
+        order = (np.arange(self.d) + self._line._pos) % self.d
+        return {
+            "model": self._xhat.copy(),
+            "delay_line": np.moveaxis(buf[order], 0, 1).copy(),
+            "phi": np.zeros((self._batch, 0)) if self._phi is None else np.array(self._phi.state),
+        }
+
+    def set_internal_state(self, state: dict[str, Any], *, started: bool = True) -> None:
+        """Load a state of :meth:`internal_state` (same keys and shapes), e.g. a compiled run's.
+
+        ``started``: :meth:`predict` was called since the last reset (a first-order-hold
+        filter is started from the first measurement only).
+        """
+        N = 2 * self.n
+        model = np.array(state["model"], dtype=float)
+        line = np.array(state["delay_line"], dtype=float)
+        if model.shape != (self._batch, N) or line.shape != (self._batch, self.d, N):
+            raise SimulationError(
+                f"state shapes {model.shape}, {line.shape}; expected ({self._batch}, {N}) "
+                f"and ({self._batch}, {self.d}, {N}) (call reset(batch) first)")
+        self._xhat = model
+        self._xhat_next = np.zeros_like(model)
+        self._line._buf = np.ascontiguousarray(np.moveaxis(line, 1, 0))
+        self._line._pos = 0
+        if self._phi is not None:
+            self._phi.reset(self._batch, np.asarray(state["phi"], dtype=float))
+        self._first = not started
+        self._ready = False
+
+    def poles(self) -> np.ndarray:
+        """Realised discrete poles: ``eig(Ad)``, ``d * 2n`` zeros (delay line), filter poles."""
+        parts = [np.linalg.eigvals(self._Ad).astype(complex), np.zeros(self.d * 2 * self.n)]
+        if self._phi is not None:
+            parts.append(self._phi.poles())
+        return np.concatenate(parts)
+
+
+class DiscreteFSP:
+    """Discrete-time filtered Smith predictor in the stable form (2.58).
+
+    ``xi_hat(z) = phi_s(z) S(z) Bd v(z) + phi(z) xi(z)``, where ``(z I - Ad)^-1 Bd =
+    S(z) / beta(z)`` is the ZOH model of ``xi = [x; x']`` (``H(z) B`` over ``H_d(z) B``,
+    eqs. 2.52, 2.60) and the roots of ``beta`` are the poles the filter cancels; this
+    is ``[1 - z^-l phi(z)] (z I - Ad)^-1 Bd v + phi(z) xi`` (eq. 2.55) with the
+    cancellation done exactly, so no internal signal diverges for an unstable plant.
+
+    Realisation:
+
+    1. ``Ad = V diag(A_u, A_s) V^-1`` (ordered real Schur form + Sylvester
+       equation): ``A_u`` holds the cancelled poles, ``A_s`` the others, which must
+       lie strictly inside the unit circle.
+    2. Cancelled modes. As ``p^-l phi(p) = 1`` at every eigenvalue of ``A_u``,
+       ``phi(A_u) = A_u^l`` and ``[1 - z^-l phi(z)] (z I - A_u)^-1 =
+       sum_{i<l} z^-(i+1) A_u^i - z^-l Phi_1(z)``, where ``Phi_1(z) = [phi(z) I -
+       phi(A_u)] (z I - A_u)^-1`` is stable (poles at ``a`` only). The first term is
+       an FIR over the last ``l`` inputs; ``Phi_1`` is the filter ``phi`` run on the
+       modal coordinates, decoupled from ``A_u`` by a Sylvester equation
+       ``Pi A_u - (I (x) A_phi) Pi = I (x) b_phi``. This is the finite-spectrum form
+       of the unstable predictor; the unstable modes themselves are never
+       integrated.
+    3. Remaining modes: ``V_s (z I - A_s)^-1 W_s Bd`` driven by ``v - z^-l phi(z) v``.
+    4. ``phi(z)`` on each measured ``xi`` channel (biproper, uses ``xi[k]``).
+
+    ``phi`` is realised in chain form (:meth:`DiscreteFilter.ss`). The state is a
+    ring buffer of the last ``l`` values of ``v`` plus the filter and modal states.
+    :meth:`state_space` gives the whole predictor as one
+    :class:`~receptance.models.lti.DiscreteStateSpace` (inputs ``[v; xi]``, output
+    ``xi_hat``) for analysis.
+
+    Parameters
+    ----------
+    model : SecondOrderSystem
+        Nominal model; its ``zoh(Ts)`` is the prediction model.
+    delay : float
+        Nominal delay [s], ``l = delay / Ts`` whole and equal to ``filt.delay_steps``.
+    filt : DiscreteFilter
+        From :func:`design_discrete_filter` with the model's poles to cancel.
+    Ts : float
+        Sample time [s].
+    """
+
+    def __init__(
+        self, model: SecondOrderSystem, delay: float, filt: DiscreteFilter, Ts: float
+    ) -> None:
+        if not isinstance(filt, DiscreteFilter):
+            raise DesignError(
+                "DiscreteFSP needs a DiscreteFilter (design_discrete_filter), got "
+                f"{type(filt).__name__}"
+            )
+        l = delay_steps(delay, Ts, "delay", "Ts")
+        if l != filt.delay_steps:
+            raise DesignError(
+                f"the filter was designed for l = {filt.delay_steps} steps but delay/Ts = {l}; "
+                "redesign the filter with delay_steps = delay / Ts"
+            )
+        if filt.Ts is not None and abs(filt.Ts - Ts) > 1e-12 * Ts:
+            raise DesignError(f"the filter was designed for Ts = {filt.Ts} s, not {Ts} s")
+        self.model = model
+        self.delay = float(delay)
+        self.filt = filt
+        self.dt = float(Ts)
+        self.Ts = self.dt
+        self.n = model.n
+        self.m = model.m
+        self.l = l
+        zoh = model.zoh(self.dt)
+        Ad = np.array(zoh.Ad)
+        Bd = np.array(zoh.Bd)
+        N2 = 2 * self.n
+        m = self.m
+        self._split(Ad, filt.poles)
+        Aphi, bphi, cphi, dphi = filt.ss()
+        # ---- cancelled modes: FIR taps and the decoupled Phi_1 filter
+        Au, Vu, Bu = self._Au, self._Vu, self._Wu @ Bd
+        L = Au.shape[0]
+        if L:
+            Al = np.linalg.matrix_power(Au, l)
+            phiA = _phi_of_matrix(filt, Au)
+            scale = max(1.0, float(np.linalg.norm(Al, 2)))
+            self.cancellation_residual = float(np.linalg.norm(phiA - Al, 2) / scale)
+            if self.cancellation_residual > 1e-8:
+                raise DesignError(
+                    "the filter does not cancel the model's poles "
+                    f"(relative residual |phi(A_u) - A_u^l| = {self.cancellation_residual:.3g}); "
+                    "design it with poles_to_cancel(model, Ts)"
+                )
+            # taps on the window [v[k-l], ..., v[k-1]]: v[k-1-i] gets V_u A_u^i B_u
+            taps = np.empty((l, m, N2))
+            P = Bu.copy()
+            for i in range(l):
+                taps[l - 1 - i] = (Vu @ P).T
+                P = Au @ P
+            eyeL = np.eye(L)
+            Ax = np.kron(eyeL, Aphi)
+            Pi = sla.solve_sylvester(-Ax, Au, np.kron(eyeL, bphi))
+            self._Ax = Ax
+            self._Bx = -Pi @ Bu
+            self._Cx = -Vu @ np.kron(eyeL, cphi)
+        else:
+            self.cancellation_residual = 0.0
+            taps = np.zeros((l, m, N2))
+            self._Ax = np.zeros((0, 0))
+            self._Bx = np.zeros((0, m))
+            self._Cx = np.zeros((N2, 0))
+        self._taps = np.ascontiguousarray(taps.reshape(l * m, N2))
+        Bs = self._Ws @ Bd
+        # ---- one "core" block: state [phi(v[k-l]) | Phi_1 | remaining modes | phi(xi)],
+        # inputs v[k-l], v[k], xi[k]; the window of past inputs lives in a ring buffer
+        Apv, Bpv, Cpv, Dpv = (np.kron(np.eye(m), M_) for M_ in (Aphi, bphi, cphi, dphi))
+        Aq, Bq, Cq, Dq = (np.kron(np.eye(N2), M_) for M_ in (Aphi, bphi, cphi, dphi))
+        sizes = [Apv.shape[0], self._Ax.shape[0], self._As.shape[0], Aq.shape[0]]
+        o = np.concatenate([[0], np.cumsum(sizes)])
+        self._slices = {
+            "phi_v": slice(o[0], o[1]),
+            "phi_1": slice(o[1], o[2]),
+            "modal": slice(o[2], o[3]),
+            "phi_xi": slice(o[3], o[4]),
+        }
+        sv, s1, sm, sq = self._slices.values()
+        nc = int(o[4])
+        Ac = np.zeros((nc, nc))
+        Bo = np.zeros((nc, m))  # from v[k-l]
+        Bv = np.zeros((nc, m))  # from v[k]
+        Bxi = np.zeros((nc, N2))  # from xi[k]
+        Cc = np.zeros((N2, nc))
+        Ac[sv, sv] = Apv
+        Bo[sv] = Bpv
+        Ac[s1, s1] = self._Ax
+        Bo[s1] = self._Bx
+        Ac[sm, sm] = self._As  # driven by v - z^-l phi(z) v
+        Ac[sm, sv] = -Bs @ Cpv
+        Bo[sm] = -Bs @ Dpv
+        Bv[sm] = Bs
+        Ac[sq, sq] = Aq
+        Bxi[sq] = Bq
+        Cc[:, s1] = self._Cx
+        Cc[:, sm] = self._Vs
+        Cc[:, sq] = Cq
+        self._core = (Ac, Bo, Bv, Bxi, Cc, Dq)
+        self._Act, self._Bot, self._Bvt, self._Bxit, self._Cct, self._Dxit = (
+            np.ascontiguousarray(M_.T) for M_ in self._core
+        )
+        self.reset(1)
+
+    def _split(self, Ad: np.ndarray, cancel: np.ndarray) -> None:
+        """Block-diagonalise ``Ad`` into cancelled (``A_u``) and remaining (``A_s``) modes."""
+        eigs = np.linalg.eigvals(Ad)
+        tol = 1e-6
+
+        def is_cancelled(z: complex) -> bool:
+            return bool(cancel.size and np.min(np.abs(cancel - z)) <= tol * max(1.0, abs(z)))
+
+        matched = np.array([is_cancelled(z) for z in eigs], dtype=bool)
+        for p in cancel:
+            hits = int(np.sum(np.abs(eigs - p) <= tol * max(1.0, abs(p))))
+            if hits != 1:
+                near = eigs[np.argmin(np.abs(eigs - p))]
+                raise DesignError(
+                    f"the filter cancels z = {_fmt_complex(p)}, which is not a (simple) pole of "
+                    f"the model sampled at Ts = {self.dt:g} s (nearest {_fmt_complex(near)}); "
+                    "design the filter with poles_to_cancel(model, Ts)"
+                )
+        bad = eigs[~matched & (np.abs(eigs) >= 1 - 1e-9)]
+        if bad.size:
+            listed = ", ".join(_fmt_complex(z) for z in bad)
+            raise DesignError(
+                f"the model has poles on or outside the unit circle that the filter does not "
+                f"cancel ({listed}); the stable form (2.58) needs all of them cancelled: "
+                "design the filter with poles_to_cancel(model, Ts)"
+            )
+        L = int(np.sum(matched))
+        N = Ad.shape[0]
+        if L == 0:
+            self._Au = np.zeros((0, 0))
+            self._As = Ad
+            self._Vu = np.zeros((N, 0))
+            self._Wu = np.zeros((0, N))
+            self._Vs = np.eye(N)
+            self._Ws = np.eye(N)
+            return
+        T, Z, sdim = sla.schur(Ad, output="real", sort=lambda re, im: is_cancelled(re + 1j * im))
+        if sdim != L:
+            raise DesignError(
+                f"could not separate the {L} cancelled poles from the others (got {sdim}); "
+                "the model has poles too close to the cancelled ones"
+            )
+        T11, T12, T22 = T[:L, :L], T[:L, L:], T[L:, L:]
+        X = sla.solve_sylvester(T11, -T22, -T12) if N > L else np.zeros((L, 0))
+        S = np.eye(N)
+        S[:L, L:] = X
+        Sinv = np.eye(N)
+        Sinv[:L, L:] = -X
+        V = Z @ S
+        W = Sinv @ Z.T
+        self._Au, self._As = T11.copy(), T22.copy()
+        self._Vu, self._Vs = V[:, :L].copy(), V[:, L:].copy()
+        self._Wu, self._Ws = W[:L].copy(), W[L:].copy()
+
+    # ------------------------------------------------------------------ runtime
+    def reset(self, batch: int = 1) -> None:
+        """Zero every internal state for ``batch`` scenarios."""
+        batch = int(batch)
+        if batch < 1:
+            raise SimulationError(f"batch must be >= 1, got {batch}")
+        self._batch = batch
+        self._vbuf = np.zeros((batch, 2 * self.l, self.m))
+        self._pos = 0
+        nc = self._Act.shape[0]
+        self._c = np.zeros((batch, nc))
+        self._cn = np.zeros((batch, nc))
+        self._xi = np.zeros((batch, 2 * self.n))
+        self._ready = False
+
+    def predict(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Filtered prediction ``(x_f, xdot_f)`` from the measurement at this instant."""
+        n = self.n
+        xi = self._xi
+        xi[:, :n] = _as_batch(x, self._batch, n, "x")
+        xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
+        y = self._c @ self._Cct
+        y += xi @ self._Dxit
+        y += self._vbuf[:, self._pos : self._pos + self.l, :].reshape(self._batch, -1) @ self._taps
+        self._ready = True
+        return y[:, :n], y[:, n:]
+
+    def update(self, v: np.ndarray) -> None:
+        """Advance by ``Ts`` with ``v`` held; call after :meth:`predict`."""
+        if not self._ready:
+            raise SimulationError("call predict(x, xdot) before update(v) at each step")
+        v = _as_batch(v, self._batch, self.m, "v")
+        v_old = self._vbuf[:, self._pos, :]  # v[k - l]
+        cn = self._cn
+        np.matmul(self._c, self._Act, out=cn)
+        cn += v_old @ self._Bot
+        cn += v @ self._Bvt
+        cn += self._xi @ self._Bxit
+        self._c, self._cn = cn, self._c
+        self._vbuf[:, self._pos, :] = v
+        self._vbuf[:, self._pos + self.l, :] = v
+        self._pos = (self._pos + 1) % self.l
+        self._ready = False
+
+    def internal_state(self) -> dict[str, np.ndarray]:
+        """Copies of every internal state, each of shape ``(batch, ...)``.
+
+        Keys: ``"v_window"`` (``v[k-l], ..., v[k-1]``), ``"phi_v"`` (``phi`` on the
+        delayed input), ``"phi_1"`` (cancelled-mode filter), ``"modal"`` (remaining
+        modes), ``"phi_xi"`` (``phi`` on the measurement).
+        """
+        out = {"v_window": self._vbuf[:, self._pos : self._pos + self.l, :].copy()}
+        for k, s in self._slices.items():
+            out[k] = self._c[:, s].copy()
+        return out
+
+    def split_state(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """The :meth:`internal_state` dict of a :meth:`state_space` state ``x`` (batch, N)."""
+        x = np.asarray(x, dtype=float)
+        nw = self.l * self.m
+        out = {"v_window": x[:, :nw].reshape(x.shape[0], self.l, self.m).copy()}
+        for k, sl in self._slices.items():
+            out[k] = x[:, nw:][:, sl].copy()
+        return out
+
+    def set_internal_state(self, state: dict[str, Any]) -> None:
+        """Load a state of :meth:`internal_state` (same keys and shapes), e.g. a compiled run's."""
+        win = np.array(state["v_window"], dtype=float)
+        if win.shape != (self._batch, self.l, self.m):
+            raise SimulationError(f"v_window has shape {win.shape}, expected "
+                                  f"({self._batch}, {self.l}, {self.m}) (call reset(batch) first)")
+        self._vbuf[:, : self.l] = win
+        self._vbuf[:, self.l :] = win
+        self._pos = 0
+        for k, sl in self._slices.items():
+            self._c[:, sl] = np.asarray(state[k], dtype=float)
+        self._ready = False
+
+    # ------------------------------------------------------------------ analysis
+    def state_space(self) -> DiscreteStateSpace:
+        """The predictor as one block: inputs ``[v; xi]``, output ``xi_hat = [x_f; x_f']``.
+
+        The state is ``[v[k-l], ..., v[k-1], core]`` with the core states of
+        :meth:`internal_state`; its runtime twin is :meth:`predict`/:meth:`update`.
+        """
+        m, l = self.m, self.l
+        N2 = 2 * self.n
+        Ac, Bo, Bv, Bxi, Cc, Dq = self._core
+        nw = l * m
+        Ntot = nw + Ac.shape[0]
+        A = np.zeros((Ntot, Ntot))
+        B = np.zeros((Ntot, m + N2))
+        C = np.zeros((N2, Ntot))
+        D = np.zeros((N2, m + N2))
+        eye_m = np.eye(m)
+        for j in range(l - 1):
+            A[j * m : (j + 1) * m, (j + 1) * m : (j + 2) * m] = eye_m
+        B[(l - 1) * m : nw, :m] = eye_m
+        A[nw:, nw:] = Ac
+        A[nw:, :m] = Bo
+        B[nw:, :m] = Bv
+        B[nw:, m:] = Bxi
+        C[:, :nw] = self._taps.T
+        C[:, nw:] = Cc
+        D[:, m:] = Dq
+        return DiscreteStateSpace(A, B, C, D, self.dt)
+
+    def poles(self) -> np.ndarray:
+        """Realised discrete poles (eigenvalues of :meth:`state_space` ``.A``)."""
+        return self.state_space().poles()
+
+
+def _phi_of_matrix(filt: DiscreteFilter, A: np.ndarray) -> np.ndarray:
+    """``phi(A) = N(A) (A - a I)^-m`` for a square matrix ``A``."""
+    eye = np.eye(A.shape[0])
+    Nm = np.zeros_like(A)
+    for c in filt.num:
+        Nm = Nm @ A + c * eye
+    Dm = np.linalg.matrix_power(A - filt.a * eye, filt.order)
+    return np.linalg.solve(Dm.T, Nm.T).T
+
+
+# =============================================================================
+# a small exact sampled-data loop
+# =============================================================================
+@dataclass(frozen=True)
+class LoopResponse:
+    """Time series of :func:`linear_loop`, each of shape ``(steps, batch, width)``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (steps,)
+    x, xdot : ndarray
+        Plant displacement and velocity at ``t``.
+    v : ndarray
+        Virtual control computed at ``t`` (held over the next step).
+    x_f, xdot_f : ndarray
+        Predictor output at ``t``.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xdot: np.ndarray
+    v: np.ndarray
+    x_f: np.ndarray
+    xdot_f: np.ndarray
+
+
+def linear_loop(
+    plant: SecondOrderSystem,
+    predictor: Any,
+    F: Any,
+    G: Any,
+    delay: float,
+    steps: int,
+    *,
+    x0: Any = None,
+    xdot0: Any = None,
+    r: Any = None,
+    q: Any = None,
+    batch: int = 1,
+) -> LoopResponse:
+    """Exact sampled-data loop of a linear plant with input delay and a predictor.
+
+    At every step ``k`` of length ``dt = predictor.dt``: ``(x_f, xdot_f) =
+    predict(x[k], xdot[k])``, ``v[k] = F xdot_f + G x_f + r[k]``, ``update(v[k])``;
+    the plant input over ``[k dt, (k+1) dt)`` is ``u = v[k - d] + q[k]`` with ``d =
+    delay / dt`` (zero before the start), and the plant is stepped by its exact
+    ZOH at ``dt``. For checks of the Smith-predictor property; the full engine
+    (dead zone, sensors, multi-rate) is :mod:`receptance.simulation.simulate`.
+
+    Parameters
+    ----------
+    plant : SecondOrderSystem
+        The true plant.
+    predictor : Predictor
+    F, G : array_like, shape (m, n)
+    delay : float
+        True input delay [s], a whole multiple of ``predictor.dt``.
+    steps : int
+    x0, xdot0 : array_like, optional
+        Initial state, shape ``(n,)`` or ``(batch, n)``.
+    r, q : array_like, optional
+        Signal added to ``v`` and input disturbance, shape ``(steps, m)`` or
+        ``(steps, batch, m)``.
+    batch : int
+
+    Returns
+    -------
+    LoopResponse
+    """
+    n, m = plant.n, plant.m
+    dt = float(predictor.dt)
+    d = delay_steps(delay, dt, "delay", "dt")
+    F = np.asarray(F, dtype=float).reshape(m, n)
+    G = np.asarray(G, dtype=float).reshape(m, n)
+    zoh = plant.zoh(dt)
+    Adt, Bdt = zoh.Ad.T, zoh.Bd.T
+    xi = np.zeros((batch, 2 * n))
+    if x0 is not None:
+        xi[:, :n] = np.broadcast_to(np.asarray(x0, dtype=float), (batch, n))
+    if xdot0 is not None:
+        xi[:, n:] = np.broadcast_to(np.asarray(xdot0, dtype=float), (batch, n))
+
+    def _signal(s: Any, name: str) -> np.ndarray:
+        if s is None:
+            return np.zeros((steps, batch, m))
+        s = np.asarray(s, dtype=float)
+        if s.ndim == 2:
+            s = s[:, None, :]
+        try:
+            return np.broadcast_to(s, (steps, batch, m))
+        except ValueError:
+            raise SimulationError(
+                f"{name} has shape {s.shape}; give (steps, m) or (steps, batch, m)"
+            ) from None
+
+    rs = _signal(r, "r")
+    qs = _signal(q, "q")
+    line = DelayLine(d, m)
+    line.reset(batch)
+    predictor.reset(batch)
+    out = {
+        k: np.empty((steps, batch, w))
+        for k, w in (("x", n), ("xdot", n), ("v", m), ("x_f", n), ("xdot_f", n))
+    }
+    for k in range(steps):
+        x, xd = xi[:, :n], xi[:, n:]
+        xf, xdf = predictor.predict(x, xd)
+        v = xdf @ F.T + xf @ G.T + rs[k]
+        predictor.update(v)
+        out["x"][k], out["xdot"][k], out["v"][k] = x, xd, v
+        out["x_f"][k], out["xdot_f"][k] = xf, xdf
+        u = line.step(v) + qs[k]
+        xi = xi @ Adt + u @ Bdt
+    return LoopResponse(t=np.arange(steps) * dt, **out)

@@ -1,0 +1,303 @@
+"""Poles from FRFs: the polyreference least-squares complex-frequency method (pLSCF).
+
+Part of :mod:`receptance.models.frf.identify` (import from there).
+
+Method
+------
+For each response DoF ``o`` the row ``H_o(w)`` (``1 x m``) is modelled as a right
+matrix-fraction ``N_o(w) D(w)^-1`` with a common denominator
+``D(w) = sum_r Omega_r(w) alpha_r`` (``m x m`` real coefficients) and
+``N_o(w) = sum_r Omega_r(w) beta_{o,r}``, on the z-domain basis
+``Omega_r(w) = exp(j w dt r)``, ``dt = pi / w_max``. The linearised equation error
+``W_o(w) [N_o(w) - H_o(w) D(w)]`` is minimised in least squares with real
+coefficients; ``beta_o`` is eliminated through the reduced normal equations, and
+``alpha_p = I`` fixes the scale. The poles are ``lambda = ln(z) / dt`` for the
+eigenvalues ``z`` of the block companion matrix of ``D``. The weight ``W_o(w)`` is
+``1 / ||H_o(w)||`` (relative noise) or 1. The normal matrices of every order
+``p <= p_max`` are leading blocks of those of ``p_max``, so a stabilisation diagram
+costs one assembly.
+
+Stabilisation and the automatic choice of the modes
+---------------------------------------------------
+A pole is *physical* when it is stable (``Re lambda < 0``), has ``Im lambda > 0``,
+a damping ratio below ``max_damping`` and a natural frequency inside the band. At
+order ``p`` it is *stable* (in the diagram's sense) when a physical pole of order
+``p - 1`` lies within ``freq_tol`` in natural frequency and ``damping_tol`` in
+damping ratio (relative). The stable poles of all orders are grouped: a pole
+joins a group when it is within ``cluster_tol`` (relative, ``|lambda - c| / |c|``)
+of the group's median. A group is a **mode** when its poles come from at least
+``min_orders`` orders and from at least ``persistence`` (fraction) of the orders
+from its first appearance to ``p_max``: a physical mode, once it appears, stays.
+The mode's pole is the median (real and imaginary parts apart) of the group's
+poles from the upper half of the orders where it appears.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from receptance.errors import DataError
+
+__all__ = ["StabilisationDiagram", "lscf_poles", "stabilisation_diagram"]
+
+
+def _normal_matrices(
+    omega: np.ndarray, H: np.ndarray, p_max: int, weighting: str
+) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], float]:
+    N, n_out, m = H.shape
+    dt = math.pi / float(omega.max())
+    P = p_max + 1
+    Om = np.exp(1j * np.outer(omega * dt, np.arange(P)))
+    blocks = []
+    for o in range(n_out):
+        Ho = H[:, o, :]
+        if weighting == "relative":
+            norm = np.linalg.norm(Ho, axis=1)
+            w = 1.0 / np.where(norm > 0, norm, 1.0)
+        elif weighting == "none":
+            w = np.ones(N)
+        else:
+            raise DataError(f"weighting must be 'relative' or 'none', got {weighting!r}")
+        X = w[:, None] * Om
+        Y = -(X[:, :, None] * Ho[:, None, :]).reshape(N, P * m)
+        Xh = X.conj().T
+        blocks.append(((Xh @ X).real, (Xh @ Y).real, (Y.conj().T @ Y).real))
+    return blocks, dt
+
+
+def _poles_of_order(
+    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]], p: int, m: int, dt: float
+) -> np.ndarray:
+    q = (p + 1) * m
+    Mp = np.zeros((q, q))
+    for R, S, T in blocks:
+        Sp = S[: p + 1, :q]
+        Mp += T[:q, :q] - Sp.T @ np.linalg.solve(R[: p + 1, : p + 1], Sp)
+    a = -np.linalg.lstsq(Mp[: p * m, : p * m], Mp[: p * m, p * m :], rcond=None)[0]
+    # D(z) = sum_r z^r alpha_r, alpha_p = I; a stacks alpha_0 .. alpha_{p-1} vertically
+    comp = np.zeros((p * m, p * m))
+    if p > 1:
+        comp[: (p - 1) * m, m:] = np.eye((p - 1) * m)
+    comp[(p - 1) * m :, :] = -a.reshape(p, m, m).transpose(1, 0, 2).reshape(m, p * m)
+    z = np.linalg.eigvals(comp).astype(complex)
+    z = z[np.abs(z) > 0]
+    return np.log(z) / dt
+
+
+def lscf_poles(
+    omega: np.ndarray, H: np.ndarray, order: int, *, weighting: str = "relative"
+) -> np.ndarray:
+    """All poles of the pLSCF model of one order.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Angular frequencies [rad/s], increasing.
+    H : ndarray, shape (N, n, m)
+        Receptances.
+    order : int
+        Polynomial order ``p`` (``p m`` poles).
+    weighting : {"relative", "none"}
+        Equation-error weight per response: ``1/||H_o||`` or 1.
+
+    Returns
+    -------
+    ndarray
+        The ``p m`` poles ``lambda = ln(z)/dt`` (physical and spurious), complex.
+    """
+    omega = np.asarray(omega, dtype=float)
+    H = np.asarray(H, dtype=complex)
+    if order < 1:
+        raise DataError(f"order must be >= 1, got {order}")
+    blocks, dt = _normal_matrices(omega, H, order, weighting)
+    return _poles_of_order(blocks, order, H.shape[2], dt)
+
+
+@dataclass(frozen=True)
+class StabilisationDiagram:
+    """Poles of every order and the modes chosen from them.
+
+    Attributes
+    ----------
+    orders : ndarray of int
+        Model orders scanned.
+    poles : list of ndarray
+        Physical poles (``Im > 0``) of each order.
+    stable : list of ndarray of bool
+        For each order, which of its poles are stable (frequency and damping).
+    modes : ndarray
+        Chosen mode poles (``Im > 0``), sorted by natural frequency.
+    mode_orders : list of ndarray of int
+        Orders in which each chosen mode appears as a stable pole.
+    omega_band : tuple of float
+        Frequency band of the data [rad/s].
+    settings : dict
+        Tolerances used.
+    """
+
+    orders: np.ndarray
+    poles: list[np.ndarray]
+    stable: list[np.ndarray]
+    modes: np.ndarray
+    mode_orders: list[np.ndarray]
+    omega_band: tuple[float, float]
+    settings: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """One line per mode: natural frequency [Hz], damping ratio, orders."""
+        lines = []
+        for lam, orders in zip(self.modes, self.mode_orders, strict=True):
+            wn = abs(lam)
+            lines.append(
+                f"{wn / (2 * math.pi):10.5f} Hz  zeta = {-lam.real / wn:.5f}  "
+                f"lambda = {lam.real:.6g}{lam.imag:+.6g}j  stable in {orders.size} orders"
+            )
+        return "\n".join(lines)
+
+
+def _physical(lam: np.ndarray, band: tuple[float, float], max_damping: float) -> np.ndarray:
+    wn = np.abs(lam)
+    zeta = -lam.real / np.where(wn > 0, wn, 1.0)
+    keep = (lam.imag > 0) & (lam.real < 0) & (zeta < max_damping)
+    keep &= (wn >= band[0]) & (wn <= band[1])
+    out = lam[keep]
+    return out[np.argsort(np.abs(out))]
+
+
+def stabilisation_diagram(
+    omega: np.ndarray,
+    H: np.ndarray,
+    *,
+    max_order: int | None = None,
+    weighting: str = "relative",
+    max_damping: float = 0.5,
+    freq_tol: float = 0.01,
+    damping_tol: float = 0.05,
+    cluster_tol: float = 0.01,
+    min_orders: int = 3,
+    persistence: float = 0.6,
+) -> StabilisationDiagram:
+    """Scan pLSCF orders ``1..max_order`` and choose the modes automatically.
+
+    The rule is in the module docstring: stable poles (``freq_tol``,
+    ``damping_tol`` against the previous order) are grouped within
+    ``cluster_tol``; a group is a mode when it is stable in at least
+    ``min_orders`` orders and in a fraction ``persistence`` of the orders from
+    its first appearance on.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (N,)
+        Angular frequencies [rad/s].
+    H : ndarray, shape (N, n, m)
+        Receptances.
+    max_order : int, optional
+        Highest order; default ``max(10, ceil(32 / m))`` (``16 m`` poles, room for
+        about 10 modes plus noise poles). Raise it for more modes.
+    weighting : {"relative", "none"}
+    max_damping : float
+        Largest damping ratio accepted for a physical pole.
+    freq_tol, damping_tol, cluster_tol : float
+        Relative tolerances.
+    min_orders : int
+    persistence : float
+        In (0, 1].
+
+    Returns
+    -------
+    StabilisationDiagram
+
+    Raises
+    ------
+    DataError
+        Too few frequency lines for the orders asked, or no mode found.
+    """
+    omega = np.asarray(omega, dtype=float)
+    H = np.asarray(H, dtype=complex)
+    N, n_out, m = H.shape
+    if max_order is None:
+        max_order = max(10, math.ceil(32 / m))
+    if max_order < 2:
+        raise DataError(f"max_order must be >= 2, got {max_order}")
+    if N < 2 * (max_order + 1):
+        raise DataError(
+            f"{N} frequency lines are too few for order {max_order}; measure a finer "
+            "resolution or lower max_order"
+        )
+    if not 0 < persistence <= 1:
+        raise DataError(f"persistence must be in (0, 1], got {persistence}")
+    band = (float(omega[0]), float(omega[-1]))
+    blocks, dt = _normal_matrices(omega, H, max_order, weighting)
+    orders = np.arange(1, max_order + 1)
+    poles: list[np.ndarray] = []
+    stable: list[np.ndarray] = []
+    prev = np.empty(0, dtype=complex)
+    for p in orders:
+        lam = _physical(_poles_of_order(blocks, int(p), m, dt), band, max_damping)
+        st = np.zeros(lam.size, dtype=bool)
+        if prev.size:
+            for k, x in enumerate(lam):
+                wn, zeta = abs(x), -x.real / abs(x)
+                wp = np.abs(prev)
+                zp = -prev.real / wp
+                ok = (np.abs(wp - wn) <= freq_tol * wn) & (np.abs(zp - zeta) <= damping_tol * zeta)
+                st[k] = bool(ok.any())
+        poles.append(lam)
+        stable.append(st)
+        prev = lam
+
+    # group stable poles across orders
+    cand = [
+        (float(abs(x)), int(p), complex(x))
+        for p, lam, st in zip(orders, poles, stable, strict=True)
+        for x, s in zip(lam, st, strict=True)
+        if s
+    ]
+    cand.sort()
+    groups: list[list[tuple[int, complex]]] = []
+    for _, p, x in cand:
+        if groups:
+            g = groups[-1]
+            vals = np.array([v for _, v in g])
+            c = complex(np.median(vals.real), np.median(vals.imag))
+            if abs(x - c) <= cluster_tol * abs(c):
+                g.append((p, x))
+                continue
+        groups.append([(p, x)])
+    modes: list[complex] = []
+    mode_orders: list[np.ndarray] = []
+    for g in groups:
+        ords = np.unique([p for p, _ in g])
+        span = max_order - int(ords.min()) + 1
+        if ords.size < min_orders or ords.size < persistence * span:
+            continue
+        upper = ords[ords.size // 2 :]
+        vals = np.array([x for p, x in g if p in set(upper.tolist())])
+        modes.append(complex(np.median(vals.real), np.median(vals.imag)))
+        mode_orders.append(ords)
+    if not modes:
+        raise DataError(
+            "no mode is stable across model orders; check the data (band, resolution, "
+            "noise) or raise max_order"
+        )
+    idx = np.argsort(np.abs(modes))
+    settings = {
+        "max_damping": max_damping,
+        "freq_tol": freq_tol,
+        "damping_tol": damping_tol,
+        "cluster_tol": cluster_tol,
+        "min_orders": float(min_orders),
+        "persistence": persistence,
+    }
+    return StabilisationDiagram(
+        orders=orders,
+        poles=poles,
+        stable=stable,
+        modes=np.asarray(modes)[idx],
+        mode_orders=[mode_orders[i] for i in idx],
+        omega_band=band,
+        settings=settings,
+    )

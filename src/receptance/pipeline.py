@@ -1,0 +1,429 @@
+"""What ``receptance run`` does: every study of every case, figures, ``report.html`` and
+``summary.json`` in one folder (:func:`run_cases`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from receptance.errors import ReceptanceError
+from receptance.plots import study as ps
+from receptance.report import FigureRef, Section, Table, write_report
+from receptance.simulation.simulate import NoiseSpec
+from receptance.studies.cases import Case, builtin_names
+from receptance.studies.catalogue import as_case, derive_case, get_study, studies_for
+from receptance.studies.jsonable import jsonable
+from receptance.studies.printed import compare_printed
+from receptance.studies.runner import FigureFile, StudyResult, run_study
+from receptance.studies.summary import case_summary
+from receptance.studies.units import case_units, is_builtin
+
+__all__ = [
+    "CaseRun",
+    "RunSummary",
+    "draw_study",
+    "run_cases",
+]
+
+
+# ---------------------------------------------------------------------- figures
+def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+
+    nz = case["simulation.noise"]
+    T = float(nz["sample_time"])
+    count = int(np.floor(horizon / T + 1e-9)) + 1
+    spec = NoiseSpec(nz["power"], T, np.int64(nz["seed"]))
+    return np.arange(count) * T, spec.samples(count, 2 * case.n, 1)[:, 0, :]
+
+
+def draw_study(case: Case, result: StudyResult, out_dir: Path,
+               formats: tuple[str, ...] = ("png",)) -> list[FigureFile]:
+    """Draw the figures of a study run into ``out_dir`` (``<key>.png``); set ``result.figures``."""
+    study = get_study(case, result.name)
+    runs, analyses = result.scenarios, result.analyses
+
+    units = case_units(case)
+    files: list[FigureFile] = []
+    for spec in study.figures:
+        chosen = range(len(runs)) if spec.scenarios is None else spec.scenarios
+        sel = [runs[k] for k in chosen]
+        results = [r.result for r in sel]
+        labels = [r.label for r in sel]
+        head = f"Fig. {spec.figure}" if spec.figure else "Extra"
+        title = f"{case.name} - {head}: {study.title}"
+        kind = spec.kind
+        fig = None
+        if kind in ("states", "displacements", "velocities"):
+            signals = {"states": ("x", "xdot"), "displacements": ("x",),
+                       "velocities": ("xdot",)}[kind]
+            fig = ps.plot_time_comparison(results, labels, signals=signals, layout=spec.layout,
+                                          units=units, title=title)
+        elif kind == "phase":
+            fig = ps.plot_phase_portrait(results, labels, units=units, title=title)
+        elif kind == "control":
+            fig = ps.plot_control_effort(results, labels, units=units, title=title)
+        elif kind == "estimates":
+            fig = ps.plot_estimates(results, labels, units=units, title=title)
+        elif kind == "omega":
+            fig = ps.plot_omega(results, labels, units=units, title=title)
+        elif kind == "response_control":
+            fig = ps.plot_response_and_control(results[0], labels[0], units=units, title=title)
+        elif kind == "control_omega":
+            fig = ps.plot_control_and_omega(results[0], labels[0], units=units, title=title)
+        elif kind == "noise":
+            t, noise = _noise_signals(derive_case(case, study.changes), float(results[0].t[-1]))
+            fig = ps.plot_noise(t, noise, units=units, title=title)
+        elif kind == "nyquist" and analyses:
+            fig = ps.plot_nyquist_pair(list(analyses.values()), title=title)
+        elif kind == "limit_cycle" and analyses:
+            fig = ps.plot_limit_cycle_run(results[0], list(analyses.values()),
+                                          [f"{k} loop" for k in analyses], units=units,
+                                          title=title)
+        elif kind not in ("nyquist", "limit_cycle"):
+            raise ValueError(f"unknown figure kind {kind!r}")
+        if fig is None:
+            continue
+        paths = ps.save_figure(fig, out_dir / spec.key, formats=formats)
+        what = "; ".join(labels) if kind not in ("nyquist", "noise") else ""
+        caption = f"{head} ({case.name}, our run): {study.title}" + (f" - {what}" if what else "")
+        if spec.caption:
+            caption += f" ({spec.caption})"
+        files.append(FigureFile(paths[0], spec.figure, caption, spec.key))
+    result.figures = files
+    return files
+
+
+
+@dataclass
+class CaseRun:
+    """One case of :func:`run_cases`: its summary, studies and errors."""
+
+    name: str
+    folder: str
+    summary: dict[str, Any]
+    studies: dict[str, StudyResult]
+    errors: list[str]
+
+
+@dataclass
+class RunSummary:
+    """What :func:`run_cases` wrote.
+
+    Attributes
+    ----------
+    out_dir, report, summary : Path
+        The folder, its ``report.html`` and ``summary.json``.
+    figures : list of Path
+        Every figure file written.
+    cases : list of CaseRun
+    wall_time : float
+        Seconds for the whole run.
+    quick : bool
+    errors : list of str
+        Studies that could not run (``"case: study: message"``); empty when all ran.
+    """
+
+    out_dir: Path
+    report: Path
+    summary: Path
+    figures: list[Path]
+    cases: list[CaseRun]
+    wall_time: float
+    quick: bool
+    errors: list[str]
+
+    @property
+    def studies(self) -> int:
+        """Number of studies run."""
+        return sum(len(c.studies) for c in self.cases)
+
+    def line(self) -> str:
+        """The closing line of ``receptance run``."""
+        errs = f", {len(self.errors)} failed" if self.errors else ""
+        return (f"{len(self.cases)} case(s), {self.studies} studies{errs}, "
+                f"{len(self.figures)} figures in {self.wall_time:.1f} s"
+                f"{' (quick)' if self.quick else ''}; report: {self.report}")
+
+
+def _folder(name: str, taken: set[str]) -> str:
+
+    base = re.sub(r"[^A-Za-z0-9_.-]", "_", name).strip(".") or "case"
+    out, k = base, 2
+    while out in taken:
+        out, k = f"{base}-{k}", k + 1
+    taken.add(out)
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float, np.floating, np.integer)):
+        return f"{float(v):.4g}"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + " ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def _mat(a: Any) -> str:
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    return "[" + "; ".join(" ".join(f"{x:.6g}" for x in row) for row in a) + "]"
+
+
+def _cplx(pairs: Any) -> str:
+    out = []
+    for re_, im_ in pairs:
+        tiny = 1e-12 * max(1.0, abs(complex(re_, im_)))
+        re_ = 0.0 if abs(re_) < tiny else re_
+        out.append(f"{re_:.6g}" if abs(im_) < tiny else f"{re_:.6g}{im_:+.6g}j")
+    return ", ".join(out)
+
+
+def _case_tables(summary: dict[str, Any]) -> list[Any]:
+
+    md = summary["model"]
+    dz = md["dead_zone"]
+    tables = [Table("Model (nominal; the controller sees only this)", ["quantity", "value"], [
+        ["M", _mat(md["M"])], ["C", _mat(md["C"])], ["K", _mat(md["K"])], ["B", _mat(md["B"])],
+        ["input delay tau [s]", md["delay"]], ["units", md["units"]],
+        ["true dead zone b_r / b_l (magnitudes)",
+         "none" if dz is None else f"{_fmt(dz['right'])} / {_fmt(dz['left'])}"],
+    ])]
+    d = summary["design"]
+    rows = [["method, domain", f"{d['method']}, {d['domain']}"
+             + (f", Ts = {d['Ts']:g} s" if d.get("Ts") else "")],
+            ["F", _mat(d["F"])], ["G", _mat(d["G"])],
+            ["moved poles", _cplx(d["moved"])], ["targets", _cplx(d["targets"])],
+            ["open-loop poles", _cplx(d["open_loop_poles"])],
+            ["closed-loop poles (no delay)", _cplx(d["closed_loop_poles"])],
+            ["condition number, solve residual",
+             f"{d['condition_number']:.3g}, {d['solve_residual']:.2g}"]]
+    if "delayed_rightmost_roots" in d:
+        rows.append(["rightmost roots with the delay and no predictor",
+                     _cplx(d["delayed_rightmost_roots"][:4])])
+    tables.append(Table("Design of F, G (v = F x' + G x)", ["quantity", "value"], rows))
+    if "predictor" in d:
+        f = d["predictor"]
+        var = "s" if f["domain"] == "s" else "z"
+        rows = [[f"phi({var}) numerator (highest power first)", _fmt(f["num"])],
+                [f"phi({var}) denominator", _fmt(f["den"])],
+                ["interpolation residuals", _fmt(f["residuals"]["interpolation"])]]
+        if var == "s":
+            rows.insert(0, ["tau_f [s], resonances [rad/s]",
+                            f"{f['tau_f']:g}, {_fmt(f['resonances'])}"])
+        else:
+            rows.insert(0, ["a, Ts [s], delay steps", f"{f['a']:.6g}, {f['Ts']:g}, "
+                                                      f"{f['delay_steps']}"])
+            rows.append(["cancelled poles (z)", ", ".join(f["poles"])])
+        tables.append(Table("Filtered Smith predictor filter (Appendix B)", ["quantity",
+                                                                              "value"], rows))
+    ob = summary["observer"]
+    if ob:
+        rows = [["kind, Ts [s], beta", f"{ob['kind']}, {ob['Ts']:g}, {ob['beta']:g}"],
+                ["gains K_r, K_l", f"{_fmt(ob['gain_right'])}, {_fmt(ob['gain_left'])}"],
+                ["initial estimates b_r, b_l",
+                 f"{_fmt(ob['initial_right'])}, {_fmt(ob['initial_left'])}"]]
+        if "Ad" in ob:
+            rows += [["delay in samples d", _fmt(ob["delay_steps"])], ["Ad", _mat(ob["Ad"])],
+                     ["Bd", _mat(ob["Bd"])], ["Bd^+", _mat(ob["Bd_pinv"])]]
+        tables.append(Table("Dead-zone compensation and observer (UIO, eqs. 4.8-4.17)",
+                            ["quantity", "value"], rows))
+    if summary["appendix_c"]:
+        tables.append(Table(
+            "Appendix C check: P(z) = z^-1 / (1 - z^-1 + K Ts z^(-d-1))",
+            ["gain", "K Ts", "d", "spectral radius", "P(z) stable", "||P(z)(1 - z^-1)||_inf d",
+             "small-gain condition met"],
+            [[r["label"], r["gain"] * r["Ts"], r["delay_steps"], r["spectral_radius"],
+              r["stable"], r["norm_times_d"], r["satisfied"]] for r in summary["appendix_c"]],
+            note="The small-gain condition is sufficient only (ERRATA E11); convergence is "
+                 "checked in the simulations below."))
+    lcs = summary.get("limit_cycles") or {}
+    if lcs and "error" not in lcs:
+        rows = []
+        for loop, a in lcs.items():
+            if not a["limit_cycles"]:
+                rows.append([loop, "-", "-", "-", "-", "-", a["note"]])
+            for lc in a["limit_cycles"]:
+                rows.append([loop, lc["omega"], lc["amplitude"], lc["describing_function"],
+                             lc["crossing"][0], lc["stable"], lc["stability_method"]])
+        tables.append(Table("Predicted dead-zone limit cycles (describing function, no "
+                            "compensation)", ["loop", "omega [rad/s]", "amplitude A of v",
+                                              "N(A)", "crossing Re L", "stable", "how"], rows,
+                            note="delay-free: the dissertation's loop L(s) = -(sF + G)H(s)B; "
+                                 "predictor: the discrete FSP loop the controller closes "
+                                 "(ERRATA E16)."))
+    return tables
+
+
+def _comparison_table(rows: list[dict[str, Any]]) -> Any:
+
+    return Table("Printed in the dissertation vs computed here (live)",
+                 ["quantity", "printed", "computed", "max |difference|", "agree", "note"],
+                 [[r["quantity"], r["printed"], r["computed"], r["max_abs_difference"],
+                   r["agree"], r["note"]] for r in rows],
+                 note="agree: within half a unit of the last printed digit. Notes name the "
+                      "ERRATA entry that explains a difference.")
+
+
+def _metrics_table(st: StudyResult) -> Any:
+
+    rows = []
+    for s in st.scenarios:
+        m = s.metrics
+        tr, tl = m["time_to_2pct"]["right"], m["time_to_2pct"]["left"]
+        osc = m.get("v_oscillation") or [{}]
+        rows.append([
+            s.label, m["diverged_at"] if m["diverged"] else "no",
+            m["max_abs_x_last10"], m["rms_x_last10"], m["peak_abs_x"],
+            _fmt(m["settling_time_5pct"]), _fmt(m["final_estimates"]["right"]),
+            _fmt(m["final_estimates"]["left"]), f"{_fmt(tr)} / {_fmt(tl)}",
+            _fmt(osc[0].get("amplitude")), m["control_effort"],
+        ])
+    return Table(f"Metrics ({'quick' if st.quick else 'full'} run, t = 0-{st.horizon:g} s)",
+                 ["scenario", "diverged at [s]", "max |x| last 10 %", "RMS x last 10 %",
+                  "peak |x|", "settling 5 % [s]", "final b_r", "final b_l",
+                  "2 % reached b_r / b_l [s]", "amplitude of v1 (last 20 %)",
+                  "int u_bar^2 dt"], rows)
+
+
+def _report_sections(runs: list[CaseRun], root: Path) -> list[Any]:
+
+    sections = []
+    for cr in runs:
+        s = cr.summary
+        children = []
+        for st in cr.studies.values():
+            paras = []
+            if st.claim:
+                paras.append(f"The dissertation: {st.claim}")
+            paras += [f"Our run - {f}" for f in st.findings()]
+            children.append(Section(
+                title=f"{st.name}: {st.title}", paragraphs=paras, tables=[_metrics_table(st)],
+                figures=[FigureRef(f.path.relative_to(root).as_posix(), f.caption)
+                         for f in st.figures],
+                anchor=f"{cr.folder}-{st.name}"))
+        tables = _case_tables(s)
+        if s["printed_vs_computed"]:
+            tables.append(_comparison_table(s["printed_vs_computed"]))
+        paras = [s["description"] or "(no description)", f"source: {s['source']}"]
+        paras += [f"ERROR {e}" for e in cr.errors]
+        sections.append(Section(title=f"{cr.name}: {s['description']}".rstrip(": "),
+                                paragraphs=paras, tables=tables, children=children,
+                                anchor=cr.folder))
+    return sections
+
+
+def run_cases(
+    case_specs: Any = None,
+    out_dir: str | Path = "receptance-results",
+    *,
+    quick: bool = False,
+    progress: bool = True,
+    formats: tuple[str, ...] = ("png",),
+) -> RunSummary:
+    """Run every study of every case; write figures, ``report.html`` and ``summary.json``.
+
+    Parameters
+    ----------
+    case_specs : sequence of (Case, str or Path), optional
+        Cases, built-in names or case-file paths; default (None or empty): the four
+        built-ins.
+    out_dir : path-like
+        Output folder (created); one sub-folder of figures per case.
+    quick : bool
+        Shorter horizons (see :meth:`Study.horizon`).
+    progress : bool
+        Show a progress bar over the studies (rich).
+    formats : tuple of str
+        Figure formats; the report uses the first (PNG by default), e.g. ``("png", "svg")``.
+
+    Returns
+    -------
+    RunSummary
+        Paths of the report, the summary and the figures; ``line()`` is the closing line.
+
+    Raises
+    ------
+    ReceptanceError
+        A case cannot be loaded or designed (studies that fail are reported instead).
+    """
+
+    from receptance import __version__
+
+    t0 = time.perf_counter()
+    specs = list(case_specs) if case_specs else builtin_names()
+    cases = [as_case(c) for c in specs]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    taken: set[str] = set()
+    plan = [(c, _folder(c.name, taken), studies_for(c)) for c in cases]
+    total = sum(len(st) for _, _, st in plan)
+    bar = task = None
+    if progress:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        bar = Progress(TextColumn("{task.description:<40}"), BarColumn(),
+                       TextColumn("{task.completed}/{task.total} studies"), TimeElapsedColumn())
+        bar.start()
+        task = bar.add_task("receptance run", total=total)
+    runs: list[CaseRun] = []
+    figures: list[Path] = []
+    errors: list[str] = []
+    try:
+        for case, folder, studies in plan:
+            summary = case_summary(case)
+            results: dict[str, StudyResult] = {}
+            case_errors: list[str] = []
+            for st in studies:
+                if bar is not None:
+                    bar.update(task, description=f"{case.name}: {st.name}")
+                try:
+                    res = run_study(case, st.name, quick=quick)
+                    draw_study(case, res, out / folder, formats)
+                except ReceptanceError as exc:
+                    msg = f"{case.name}: {st.name}: {exc}"
+                    case_errors.append(msg)
+                    errors.append(msg)
+                else:
+                    results[st.name] = res
+                    for f in res.figures:
+                        figures += [f.path.with_suffix(f".{fmt}") for fmt in formats]
+                if bar is not None:
+                    bar.advance(task)
+            if is_builtin(case) and "limit_cycle" in results:
+                summary["printed_vs_computed"] = jsonable(compare_printed(case, results))
+            runs.append(CaseRun(case.name, folder, summary, results, case_errors))
+    finally:
+        if bar is not None:
+            bar.stop()
+    wall = time.perf_counter() - t0
+    report = write_report(
+        out / "report.html", "receptance: Chapter 4 test cases, end to end",
+        _report_sections(runs, out),
+        intro=(f"{len(runs)} case(s), {'quick' if quick else 'full'} run, "
+               f"{wall:.1f} s of computation. Every number below was computed by receptance "
+               f"{__version__} for this report; 'printed' values are quoted from Duarte (2022) "
+               "and compared with them."))
+    data = {
+        "generator": f"receptance {__version__}",
+        "quick": quick,
+        "wall_time_s": wall,
+        "errors": errors,
+        "cases": {cr.folder: {"summary": cr.summary, "errors": cr.errors,
+                              "studies": {k: v.to_dict(out) for k, v in cr.studies.items()}}
+                  for cr in runs},
+    }
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(jsonable(data), indent=1) + "\n", encoding="utf-8")
+    return RunSummary(out_dir=out, report=report, summary=summary_path, figures=figures,
+                      cases=runs, wall_time=time.perf_counter() - t0, quick=quick,
+                      errors=errors)

@@ -1,0 +1,274 @@
+"""From a case to a closed-loop run: true plant, controller, simulation settings.
+
+Floor 4. :func:`build_plant` and :func:`build_controller` turn a
+:class:`~receptance.studies.cases.Case` into the objects of floors 2-3; :func:`simulate_case`
+runs it (optionally many scenarios at once) and returns a
+:class:`~receptance.simulation.result.Result`, whose ``metrics()`` is what
+``receptance simulate CASE --json`` prints.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from receptance.control import predictor as pr
+from receptance.control.adaptive import (
+    FixedBreakPoints,
+    Reference15Estimator,
+    SquareWave,
+    UIOEstimator,
+)
+from receptance.control.controller import Controller
+from receptance.errors import CaseFileError, SimulationError
+from receptance.simulation.result import Result
+from receptance.simulation.simulate import NoiseSpec, TruePlant, simulate, steps_of
+from receptance.studies.cases import Case
+from receptance.studies.design import design_filter, design_gains
+
+__all__ = [
+    "BATCH_KEYS",
+    "build_controller",
+    "build_plant",
+    "build_predictor",
+    "controller_period",
+    "simulate_case",
+]
+
+#: Keys :func:`simulate_case` accepts in ``batch_overrides`` (one value per scenario).
+BATCH_KEYS = (
+    "plant.dead_zone.right",
+    "plant.dead_zone.left",
+    "compensation.initial_right",
+    "compensation.initial_left",
+    "simulation.model_error.alpha_M",
+    "simulation.model_error.alpha_C",
+    "simulation.model_error.alpha_K",
+    "simulation.model_error.alpha_tau",
+    "simulation.noise.seed",
+    "simulation.x0",
+    "simulation.xdot0",
+)
+
+
+def controller_period(case: Case) -> float:
+    """Feedback sample period ``Ts``: compensation, predictor or design ``Ts``, else ``h``."""
+    for path in ("compensation", "predictor", "design"):
+        Ts = case[path].get("Ts")
+        if Ts is not None:
+            return float(Ts)
+    return float(case["simulation"]["step"])
+
+
+def build_predictor(case: Case, *, h: float | None = None) -> Any:
+    """The runtime predictor a case asks for (``None`` for kind ``"none"`` or no delay).
+
+    Parameters
+    ----------
+    case : Case
+    h : float, optional
+        Base step for the continuous FSP (default ``simulation.step``).
+    """
+    p = case["predictor"]
+    kind = p["kind"]
+    system = case.controller_model
+    if kind == "none" or case.delay == 0:
+        return None
+    h = float(case["simulation"]["step"]) if h is None else float(h)
+    filt = design_filter(case)
+    if kind == "continuous":
+        # phi is discretised with a first-order hold: with the default zero-order hold the
+        # cancellation 1 - phi e^{-s tau} = 0 at the undamped resonance is only O(h) exact,
+        # which leaves a persistent oscillation of amplitude ~h (0.01 in Test case I at
+        # h = 0.01 s; 5e-5 with the first-order hold).
+        return pr.ContinuousFSP(system, case.delay, filt, p["delta"], h, hold="foh")
+    if kind == "discrete":
+        return pr.DiscreteFSP(system, case.delay, filt, float(p["Ts"]))
+    raise CaseFileError(f"unknown predictor kind {kind!r}")  # pragma: no cover
+
+
+def build_estimator(case: Case, Ts: float, *, initial: dict[str, Any] | None = None) -> Any:
+    """The break-point estimator of ``[compensation]`` (``None`` for kind ``"none"``)."""
+    c = case["compensation"]
+    kind = c["kind"]
+    m = case.m
+    initial = initial or {}
+    r0 = initial.get("right", c["initial_right"])
+    l0 = initial.get("left", c["initial_left"])
+    if kind == "none":
+        return None
+    if kind == "inverse":
+        if r0 is None and case.has("plant.dead_zone"):
+            r0, l0 = case["plant.dead_zone"]["right"], case["plant.dead_zone"]["left"]
+        return FixedBreakPoints(r0, l0)
+    r0 = np.zeros(m) if r0 is None else r0
+    l0 = np.zeros(m) if l0 is None else l0
+    if kind == "uio":
+        return UIOEstimator.from_system(
+            case.controller_model, case.delay, Ts, c["gain_right"], c["gain_left"], r0, l0
+        )
+    if kind == "reference15":
+        return Reference15Estimator(Ts, c["gain_right"], c["gain_left"], r0, l0)
+    raise CaseFileError(f"unknown compensation kind {kind!r}")  # pragma: no cover
+
+
+def build_controller(
+    case: Case,
+    design: Any = None,
+    *,
+    h: float | None = None,
+    initial: dict[str, Any] | None = None,
+    compiled: bool | None = None,
+) -> Controller:
+    """The controller of ``case``: predictor, gains, excitation, inverse and estimator.
+
+    Parameters
+    ----------
+    case : Case
+    design : Design, optional
+        Gains ``F``, ``G`` (default: :func:`receptance.studies.design.design_gains`).
+    h : float, optional
+        Base step (default ``simulation.step``).
+    initial : dict, optional
+        ``{"right": ..., "left": ...}`` initial estimates overriding the case (may be
+        ``(batch, m)`` arrays, one row per scenario).
+    compiled : bool, optional
+        Compiled (numba) controller step; default (None): compiled when numba is
+        installed (see :class:`Controller`).
+    """
+    if design is None:
+        design = design_gains(case)
+    Ts = controller_period(case)
+    predictor = build_predictor(case, h=h)
+    estimator = build_estimator(case, Ts, initial=initial)
+    c = case["compensation"]
+    inverse = "none" if estimator is None else "smooth"
+    excitation = None
+    if case.has("compensation.excitation"):
+        e = case["compensation.excitation"]
+        excitation = SquareWave(e["amplitude"], e["frequency"], e["duration"])
+    return Controller(
+        design.F,
+        design.G,
+        Ts,
+        predictor=predictor,
+        estimator=estimator,
+        inverse=inverse,
+        beta=c["beta"],
+        excitation=excitation,
+        compiled=compiled,
+    )
+
+
+def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlant:
+    """The true plant: nominal model, model error, delay and true dead zone.
+
+    Parameters
+    ----------
+    case : Case
+    overrides : dict, optional
+        Per-scenario values for ``plant.dead_zone.right``/``left`` ((batch, m)) and
+        ``simulation.model_error.alpha_*`` ((batch,)).
+    """
+    o = overrides or {}
+    me = case["simulation.model_error"]
+    dz = case["plant.dead_zone"] if case.has("plant.dead_zone") else None
+    right = o.get("plant.dead_zone.right", None if dz is None else dz["right"])
+    left = o.get("plant.dead_zone.left", None if dz is None else dz["left"])
+    alphas = {
+        k: o.get(f"simulation.model_error.{k}", me[k])
+        for k in ("alpha_M", "alpha_C", "alpha_K", "alpha_tau")
+    }
+    return TruePlant(case.system, case.delay, right, left, **alphas)
+
+
+def _overrides(case: Case, batch_overrides: dict[str, Any] | None) -> tuple[dict, int]:
+    out: dict[str, Any] = {}
+    sizes = set()
+    for key, value in (batch_overrides or {}).items():
+        if key not in BATCH_KEYS:
+            raise SimulationError(
+                f"batch override {key!r} is not supported; use one of {', '.join(BATCH_KEYS)}"
+            )
+        a = np.asarray(value, dtype=float)
+        vector_key = key.endswith(("right", "left", "x0", "xdot0"))
+        if vector_key and a.ndim == 1:
+            a = a[:, None]
+        if a.ndim == 0:
+            a = a[None]
+        out[key] = a
+        sizes.add(a.shape[0])
+    if len(sizes) > 1:
+        raise SimulationError(f"batch overrides give different scenario counts: {sorted(sizes)}")
+    return out, (sizes.pop() if sizes else 1)
+
+
+def simulate_case(
+    case: Case,
+    *,
+    batch_overrides: dict[str, Any] | None = None,
+    progress: bool = False,
+    design: Any = None,
+    t_final: float | None = None,
+    record_every: float | None = None,
+    method: str = "exact",
+    engine: str = "auto",
+) -> Result:
+    """Simulate ``case``; every value in ``batch_overrides`` gives one scenario per row.
+
+    Parameters
+    ----------
+    case : Case
+    batch_overrides : dict, optional
+        Key (see :data:`BATCH_KEYS`) -> values, one per scenario (e.g.
+        ``{"compensation.initial_right": [[0.0], [1.4], [2.0]]}``).
+    progress : bool
+        Show a progress bar.
+    design : Design, optional
+        Gains to use instead of designing them.
+    t_final, record_every : float, optional
+        Override ``simulation.t_final`` and the recording period.
+    method : {"exact", "reference"}
+    engine : {"auto", "numpy", "compiled", "generic", "specialised"}
+        See :func:`receptance.simulation.simulate.simulate`.
+
+    Returns
+    -------
+    Result
+        ``result.metrics()`` is JSON-ready.
+    """
+    o, batch = _overrides(case, batch_overrides)
+    s = case["simulation"]
+    h = float(s["step"])
+    initial = {}
+    if "compensation.initial_right" in o:
+        initial["right"] = o["compensation.initial_right"]
+    if "compensation.initial_left" in o:
+        initial["left"] = o["compensation.initial_left"]
+    controller = build_controller(case, design, h=h, initial=initial)
+    plant = build_plant(case, o)
+    steps_of(controller.Ts, h, "the controller sample time Ts")
+    n = case.n
+    x0 = o.get("simulation.x0", s["x0"] if s["x0"] is not None else np.zeros(n))
+    xdot0 = o.get("simulation.xdot0", s["xdot0"] if s["xdot0"] is not None else np.zeros(n))
+    noise = None
+    if case.has("simulation.noise"):
+        nz = case["simulation.noise"]
+        seed = o.get("simulation.noise.seed", nz["seed"])
+        noise = NoiseSpec(nz["power"], nz["sample_time"], np.asarray(seed).astype(np.int64))
+    return simulate(
+        plant,
+        controller,
+        t_final=float(s["t_final"] if t_final is None else t_final),
+        h=h,
+        x0=x0,
+        xdot0=xdot0,
+        batch=batch,
+        noise=noise,
+        record_every=record_every,
+        method=method,  # type: ignore[arg-type]
+        progress=progress,
+        info={"case": case.name},
+        engine=engine,  # type: ignore[arg-type]
+    )

@@ -1,0 +1,735 @@
+"""Robustness maps and Monte-Carlo sweeps over case keys, local or on a Dask cluster.
+
+Floor 4 (studies). :func:`run_sweep` expands grid and random specs
+(:mod:`receptance.studies.sweep.spec`) into scenarios, groups them so that scenarios differing only
+in true-plant keys (model error, dead zone, initial state, noise seed) run as one
+vectorised batch with one controller, evaluates the batches (in this process, in local
+worker processes, or on Dask) and streams one CSV row per scenario to ``out`` as batches
+arrive. ``resume=True`` completes an interrupted sweep: scenario ids are in the file, and
+the batches are fixed by the sweep itself, so every scenario gets the same numbers
+whichever process, machine or run computes it. ``docs/sweeps.md`` is the user guide.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from receptance.errors import CaseFileError, ReceptanceError
+from receptance.studies.cases import SCHEMA, Case, parse_case, to_toml, toml_value
+from receptance.studies.sweep.evaluate import SimulationEvaluator, TheoryEvaluator, get_evaluator
+from receptance.studies.sweep.spec import Scenarios, make_scenarios
+
+__all__ = [
+    "Batch",
+    "SweepResult",
+    "TheoryEvaluator",
+    "SimulationEvaluator",
+    "plan_batches",
+    "read_table",
+    "run_sweep",
+]
+
+_FORMAT = 1
+
+
+def _get(raw: dict[str, Any], key: str) -> Any:
+    node: Any = raw
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _vector_length(case: Case, key: str) -> int | None:
+    """Entries of a vector key (None for a scalar key)."""
+    path, _, leaf = key.rpartition(".")
+    if SCHEMA[path][leaf][0] != "vector":
+        return None
+    current = _get(case.raw, key)
+    if isinstance(current, list):
+        return len(current)
+    if key in ("simulation.x0", "simulation.xdot0"):
+        return case.n
+    if key == "predictor.resonances":
+        return 1
+    return case.m
+
+
+def _expanded(case: Case, key: str, value: Any) -> Any:
+    """The value as the case holds it: a scalar fills every entry of a vector key."""
+    length = _vector_length(case, key)
+    if length is None:
+        if SCHEMA[key.rpartition(".")[0]][key.rpartition(".")[2]][0] == "int":
+            return int(value)
+        return value
+    return [float(value)] * length
+
+
+# --------------------------------------------------------------------------- batches
+@dataclass(frozen=True)
+class Batch:
+    """One unit of work: scenarios that share a controller.
+
+    Attributes
+    ----------
+    index : int
+        Batch number (fixed by the sweep, not by who runs it).
+    group : int
+        Controller group: the values of the keys that change the design.
+    ids : tuple of int
+        Scenario ids.
+    design : tuple of str
+        ``KEY=VALUE`` overrides of the group (applied to the case).
+    plant : dict
+        Batch key -> per-scenario values, shape ``(len(ids),)`` or ``(len(ids), width)``.
+    """
+
+    index: int
+    group: int
+    ids: tuple[int, ...]
+    design: tuple[str, ...]
+    plant: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def plan_batches(
+    case: Case, scenarios: Scenarios, batch_keys: tuple[str, ...], batch_size: int
+) -> list[Batch]:
+    """Group scenarios by their design keys and cut each group into batches.
+
+    Parameters
+    ----------
+    case : Case
+    scenarios : Scenarios
+    batch_keys : tuple of str
+        Keys the evaluator takes per scenario; every other swept key makes groups.
+    batch_size : int
+        Largest number of scenarios in one batch.
+    """
+    if batch_size < 1:
+        raise CaseFileError(f"batch_size must be >= 1, got {batch_size}")
+    n = len(scenarios)
+    all_keys = list(scenarios.keys)
+    if scenarios.noise_seeds is not None:
+        all_keys.append("simulation.noise.seed")
+    plant_keys = [k for k in all_keys if k in batch_keys]
+    design_keys = [k for k in all_keys if k not in batch_keys]
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i in range(n):
+        o = scenarios.overrides(i)
+        groups.setdefault(tuple(o[k] for k in design_keys), []).append(i)
+    batches: list[Batch] = []
+    for g, (values, ids) in enumerate(groups.items()):
+        design = tuple(
+            f"{k}={toml_value(_expanded(case, k, v))}"
+            for k, v in zip(design_keys, values, strict=True)
+        )
+        for start in range(0, len(ids), batch_size):
+            chunk = ids[start:start + batch_size]
+            plant = {}
+            for k in plant_keys:
+                vals = [_expanded(case, k, scenarios.overrides(i)[k]) for i in chunk]
+                plant[k] = np.asarray(vals, dtype=float)
+            batches.append(Batch(len(batches), g, tuple(chunk), design, plant))
+    return batches
+
+
+_CASE_CACHE: dict[tuple[str, tuple[str, ...]], Case] = {}
+
+
+def _group_case(text: str, source: str, design: tuple[str, ...]) -> Case:
+    key = (hashlib.sha1(text.encode()).hexdigest(), design)
+    case = _CASE_CACHE.get(key)
+    if case is None:
+        if len(_CASE_CACHE) > 64:
+            _CASE_CACHE.clear()
+        case = parse_case(text, source, list(design))
+        _CASE_CACHE[key] = case
+    return case
+
+
+def _evaluate_batch(text: str, source: str, batch: Batch, evaluator: Any) -> tuple[int, dict]:
+    """Worker entry point: evaluate one batch (module level so that it pickles)."""
+    case = _group_case(text, source, batch.design)
+    out = evaluator.evaluate(case, batch.plant, len(batch.ids))
+    return batch.index, {k: np.asarray(v) for k, v in out.items()}
+
+
+# --------------------------------------------------------------------------- the file
+def _fmt(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "1" if v else "0"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+def _meta_path(out: Path) -> Path:
+    return out.with_name(out.name + ".json")
+
+
+def read_table(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a sweep CSV into columns (sorted by scenario id, complete lines only).
+
+    Numeric columns become float arrays (``scenario`` and ``batch`` int, ``stable`` and
+    ``diverged`` bool); the others stay strings.
+    """
+    rows, header = _read_rows(Path(path))
+    return _columns(rows, header)
+
+
+def _read_rows(path: Path) -> tuple[list[list[str]], list[str]]:
+    data = path.read_bytes()
+    if b"\n" not in data:
+        return [], []
+    complete = data[: data.rfind(b"\n") + 1].decode("utf-8")
+    reader = csv.reader(io.StringIO(complete))
+    header = next(reader, [])
+    rows = [r for r in reader if len(r) == len(header)]
+    return rows, header
+
+
+def _columns(rows: list[list[str]], header: list[str]) -> dict[str, np.ndarray]:
+    seen: set[int] = set()
+    keep = []
+    for r in rows:
+        sid = int(r[0])
+        if sid not in seen:
+            seen.add(sid)
+            keep.append(r)
+    keep.sort(key=lambda r: int(r[0]))
+    cols: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        vals = [r[j] for r in keep]
+        if name in ("scenario", "batch", "group"):
+            cols[name] = np.array([int(v) for v in vals], dtype=int)
+        elif name in ("stable", "bounded", "diverged"):
+            cols[name] = np.array([v == "1" for v in vals], dtype=bool)
+        else:
+            try:
+                cols[name] = np.array([float(v) for v in vals], dtype=float)
+            except ValueError:
+                cols[name] = np.array(vals, dtype=object)
+    return cols
+
+
+# --------------------------------------------------------------------------- result
+@dataclass
+class SweepResult:
+    """A finished (or resumed) sweep.
+
+    Attributes
+    ----------
+    table : dict of ndarray
+        Column -> values, one per scenario, sorted by ``scenario`` id.
+    keys : list of str
+        Swept keys (value columns).
+    grid_shape : tuple of int
+        Grid sizes (empty for a pure Monte-Carlo sweep).
+    grid_values : dict
+        Grid key -> its values.
+    samples : int
+    case_name : str
+    out : Path
+        The CSV file.
+    info : dict
+        Seed, specs, evaluator, counts, timings (``elapsed_s``, ``scenarios_per_s``).
+    """
+
+    table: dict[str, np.ndarray]
+    keys: list[str]
+    grid_shape: tuple[int, ...]
+    grid_values: dict[str, list[float]]
+    samples: int
+    case_name: str
+    out: Path
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.table["scenario"].size)
+
+    @property
+    def metrics(self) -> list[str]:
+        """Metric columns (everything but ids and swept keys)."""
+        skip = {"scenario", "batch", "group", "noise_seed", *self.keys}
+        return [k for k in self.table if k not in skip]
+
+    def column(self, name: str) -> np.ndarray:
+        """One column; ``KeyError`` lists the columns."""
+        if name not in self.table:
+            raise KeyError(f"no column {name!r}; columns are {', '.join(self.table)}")
+        return self.table[name]
+
+    def grid(self, name: str, reduce: str = "mean") -> np.ndarray:
+        """Column ``name`` on the grid, shape ``grid_shape``, reduced over the samples.
+
+        Parameters
+        ----------
+        name : str
+        reduce : {"mean", "all", "any", "median", "min", "max"}
+            ``"all"``/``"any"`` for boolean columns (``stable``); NaNs are ignored by the
+            others.
+        """
+        if not self.grid_shape:
+            raise ValueError("this sweep has no grid")
+        total = int(np.prod(self.grid_shape)) * self.samples
+        if len(self) != total:
+            raise ValueError(f"the sweep is incomplete ({len(self)} of {total} scenarios)")
+        a = np.asarray(self.column(name))
+        a = a.reshape(*self.grid_shape, self.samples)
+        if reduce == "all":
+            return np.all(a.astype(bool), axis=-1)
+        if reduce == "any":
+            return np.any(a.astype(bool), axis=-1)
+        fn = {"mean": np.nanmean, "median": np.nanmedian, "min": np.nanmin,
+              "max": np.nanmax}.get(reduce)
+        if fn is None:
+            raise ValueError(f"reduce must be mean, median, min, max, all or any; got {reduce!r}")
+        with np.errstate(all="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return fn(a.astype(float), axis=-1)
+
+    def stable_range(self, key: str) -> list[tuple[float, float]]:
+        """Intervals of a 1-D grid key where every sample is stable (others at their values)."""
+        if key not in self.grid_values:
+            raise KeyError(f"{key!r} is not a grid key; grid keys: {', '.join(self.grid_values)}")
+        if len(self.grid_shape) != 1:
+            raise ValueError("stable_range() needs a one-key grid")
+        stable = self.grid("stable", "all")
+        vals = self.grid_values[key]
+        out: list[tuple[float, float]] = []
+        start = None
+        prev = vals[0]
+        for v, s in zip(vals, stable, strict=True):
+            if s and start is None:
+                start = v
+            if not s and start is not None:
+                out.append((start, prev))
+                start = None
+            prev = v
+        if start is not None:
+            out.append((start, vals[-1]))
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: counts, stable fraction, metric statistics, stable ranges."""
+
+        def stats(a: np.ndarray) -> dict[str, float | None]:
+            a = np.asarray(a, dtype=float)
+            a = a[np.isfinite(a)]
+            if a.size == 0:
+                return {"min": None, "median": None, "max": None, "mean": None}
+            return {"min": float(a.min()), "median": float(np.median(a)),
+                    "max": float(a.max()), "mean": float(a.mean())}
+
+        stable = self.table.get("stable")
+        out: dict[str, Any] = {
+            "case": self.case_name,
+            "scenarios": len(self),
+            "keys": list(self.keys),
+            "grid_shape": list(self.grid_shape),
+            "samples": self.samples,
+            "out": str(self.out),
+        }
+        if stable is not None:
+            out["stable"] = int(np.sum(stable))
+            out["stable_fraction"] = float(np.mean(stable)) if len(self) else None
+        if "bounded" in self.table:
+            out["bounded"] = int(np.sum(self.table["bounded"]))
+        if "diverged" in self.table:
+            out["diverged"] = int(np.sum(self.table["diverged"]))
+        metrics = {}
+        for k in self.metrics:
+            if k in ("stable", "bounded", "diverged"):
+                continue
+            col = self.table[k]
+            if col.dtype == object:
+                continue
+            sel = col if stable is None else col[stable]
+            metrics[k] = stats(sel)
+        out["metrics_over_stable"] = metrics
+        out["key_ranges"] = {
+            k: [float(np.min(self.table[k])), float(np.max(self.table[k]))]
+            for k in self.keys if self.table[k].dtype != object and len(self)
+        }
+        if len(self.grid_shape) == 1 and stable is not None:
+            key = next(iter(self.grid_values))
+            out["stable_ranges"] = {key: [list(r) for r in self.stable_range(key)]}
+        out.update({k: v for k, v in self.info.items() if k not in out})
+        return _jsonable(out)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    return v
+
+
+# --------------------------------------------------------------------------- runners
+def _serial(text: str, source: str, todo: list[Batch], evaluator: Any) -> Iterator[tuple]:
+    for b in todo:
+        yield _evaluate_batch(text, source, b, evaluator)
+
+
+def _processes(
+    text: str, source: str, todo: list[Batch], evaluator: Any, workers: int
+) -> Iterator[tuple]:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending = set()
+        it = iter(todo)
+        window = 2 * workers
+        for b in it:
+            pending.add(pool.submit(_evaluate_batch, text, source, b, evaluator))
+            if len(pending) >= window:
+                break
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending.add(pool.submit(_evaluate_batch, text, source, nxt, evaluator))
+
+
+def _import_dask() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise ReceptanceError(
+            "Dask is not installed: pip install 'dask[distributed]' (or the receptance "
+            "extra 'dask') to run sweeps on a cluster or with dask_local"
+        ) from None
+    return distributed
+
+
+def _dask(
+    text: str,
+    source: str,
+    todo: list[Batch],
+    evaluator: Any,
+    scheduler: str | None,
+    dask_local: int | None,
+) -> Iterator[tuple]:
+    distributed = _import_dask()
+    cluster = None
+    if dask_local is not None:
+        cluster = distributed.LocalCluster(
+            n_workers=int(dask_local), threads_per_worker=1, processes=True,
+            host="127.0.0.1", dashboard_address=None, silence_logs=40,
+        )
+        client = distributed.Client(cluster)
+    else:
+        try:
+            client = distributed.Client(scheduler, timeout=30)
+        except OSError as exc:
+            raise ReceptanceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        nworkers = max(1, len(client.scheduler_info().get("workers", {})))
+        window = 2 * nworkers + 2
+        it = iter(todo)
+        ac = distributed.as_completed()
+        for b in it:
+            ac.add(client.submit(_evaluate_batch, text, source, b, evaluator, pure=False))
+            if ac.count() >= window:
+                break
+        for fut in ac:
+            res = fut.result()
+            fut.release()
+            yield res
+            nxt = next(it, None)
+            if nxt is not None:
+                ac.add(client.submit(_evaluate_batch, text, source, nxt, evaluator, pure=False))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class _Progress:
+    def __init__(self, total: int, done: int, enabled: bool) -> None:
+        self.bar = None
+        if not enabled:
+            return
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.bar = Progress(
+            TextColumn("sweep"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]} scenarios/s"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            transient=True,
+        )
+        self.bar.start()
+        self.task = self.bar.add_task("sweep", total=total, completed=done, rate="-")
+        self.t0 = time.perf_counter()
+        self.new = 0
+
+    def advance(self, count: int) -> None:
+        if self.bar is None:
+            return
+        self.new += count
+        rate = self.new / max(time.perf_counter() - self.t0, 1e-9)
+        self.bar.update(self.task, advance=count, rate=f"{rate:.1f}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+# --------------------------------------------------------------------------- run_sweep
+def run_sweep(
+    case: Case,
+    grid: list[str] | tuple[str, ...] = (),
+    random: list[str] | tuple[str, ...] = (),
+    samples: int | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+    dask_local: int | None = None,
+    out: str | Path = "sweep.csv",
+    resume: bool = False,
+    progress: bool = True,
+    *,
+    evaluator: Any = "simulate",
+    batch_size: int | None = None,
+) -> SweepResult:
+    """Run a robustness sweep of ``case`` and stream the results to ``out``.
+
+    Parameters
+    ----------
+    case : Case
+    grid : list of str
+        ``KEY=START:STOP:COUNT`` or ``KEY=V1,V2,...`` (Cartesian product, last fastest).
+    random : list of str
+        ``KEY=uniform(a,b)``, ``KEY=normal(mu,sigma)``, ``KEY=choice(a,b,...)``.
+    samples : int, optional
+        Random draws per grid point (needed with ``random``).
+    seed : int
+        Scenario ``i`` draws its random values (and, for a case with sensor noise, its
+        noise seed) from ``(seed, i)``.
+    workers : int
+        Local worker processes (1: this process).
+    scheduler : str, optional
+        Address of a Dask scheduler (``"tcp://HOST:PORT"``).
+    dask_local : int, optional
+        Start a Dask ``LocalCluster`` with this many workers on 127.0.0.1.
+    out : str or Path
+        CSV file (one row per scenario, written as batches finish). With pyarrow
+        installed a Parquet copy (``.parquet``) is written when the sweep completes.
+    resume : bool
+        Complete the sweep already in ``out`` (same case, specs, seed and batches).
+    progress : bool
+        Show a progress bar (scenarios per second, ETA).
+    evaluator : {"simulate", "theory"} or evaluator object
+        ``"simulate"``: the exact closed-loop simulation; ``"theory"``: stability of the
+        linear loop from its multipliers (:mod:`receptance.studies.sweep.theory`).
+    batch_size : int, optional
+        Scenarios per batch (default: ``ceil(scenarios / 8)`` within
+        ``[16, 256]``, fixed by the sweep itself, not by the runner).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    CaseFileError
+        Bad specs, or ``resume`` on a file written by a different sweep.
+    """
+    if not isinstance(case, Case):
+        raise CaseFileError(f"run_sweep needs a Case (load_case(...)), got {type(case).__name__}")
+    ev = get_evaluator(evaluator)
+    if scheduler is not None and dask_local is not None:
+        raise CaseFileError("give either scheduler (a running cluster) or dask_local, not both")
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise CaseFileError(f"workers must be a whole number >= 1, got {workers!r}")
+    if dask_local is not None and (int(dask_local) != dask_local or dask_local < 1):
+        raise CaseFileError(f"dask_local must be a whole number >= 1, got {dask_local!r}")
+    scen = make_scenarios(case, grid, random, samples, seed)
+    n = len(scen)
+    if batch_size is None:
+        batch_size = int(min(256, max(16, math.ceil(n / 8))))
+    text = to_toml(case.raw)
+    batch_keys = tuple(ev.batch_keys)
+    batches = plan_batches(case, scen, batch_keys, int(batch_size))
+    # validate every group's case (and the extreme per-scenario values) before starting
+    for b in {b.group: b for b in batches}.values():
+        _group_case(text, case.source, b.design)
+    _check_extremes(case, text, scen, batch_keys)
+    columns = ["scenario", "batch", *scen.keys]
+    if scen.noise_seeds is not None:
+        columns.append("noise_seed")
+    metric_cols = list(ev.columns(case))
+    columns += metric_cols
+    out = Path(out)
+    if out.suffix == ".parquet":
+        out = out.with_suffix(".csv")
+    fingerprint = {
+        "format": _FORMAT,
+        "case": hashlib.sha256(text.encode()).hexdigest(),
+        "specs": scen.specs,
+        "samples": scen.samples,
+        "seed": int(seed),
+        "scenarios": n,
+        "batch_size": int(batch_size),
+        "evaluator": repr(ev),
+        "columns": columns,
+    }
+    done: set[int] = set()
+    if resume and out.exists():
+        meta_file = _meta_path(out)
+        meta = json.loads(meta_file.read_text()) if meta_file.exists() else None
+        if meta is None or meta.get("fingerprint") != fingerprint:
+            raise CaseFileError(
+                f"{out} was written by a different sweep (case, specs, seed, batch size or "
+                "evaluator differ); run without resume to start again, or with the same "
+                "arguments to complete it"
+            )
+        rows, header = _read_rows(out)
+        if header != columns:
+            raise CaseFileError(f"{out}: unexpected columns; run without resume to start again")
+        # drop a partial last line left by an interruption
+        data = out.read_bytes()
+        with open(out, "r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
+        done = {int(r[0]) for r in rows}
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "w", newline="", encoding="utf-8") as fh:
+            csv.writer(fh).writerow(columns)
+        _meta_path(out).write_text(json.dumps(
+            {"fingerprint": fingerprint, "case_name": case.name,
+             "grid_shape": list(scen.grid_shape)}, indent=1))
+    todo = [b for b in batches if not set(b.ids) <= done]
+    by_index = {b.index: b for b in batches}
+    bar = _Progress(n, len(done), progress)
+    t0 = time.perf_counter()
+    new = 0
+    if scheduler is not None or dask_local is not None:
+        runner = _dask(text, case.source, todo, ev, scheduler, dask_local)
+        where = f"dask {scheduler or f'LocalCluster({dask_local})'}"
+    elif workers > 1:
+        runner = _processes(text, case.source, todo, ev, int(workers))
+        where = f"{workers} processes"
+    else:
+        runner = _serial(text, case.source, todo, ev)
+        where = "this process"
+    try:
+        with open(out, "a", newline="", encoding="utf-8") as fh:
+            for index, metrics in runner:
+                b = by_index[index]
+                buf = io.StringIO()
+                w = csv.writer(buf)
+                for j, sid in enumerate(b.ids):
+                    if sid in done:
+                        continue
+                    o = scen.overrides(sid)
+                    row = [sid, b.index, *(o[k] for k in scen.keys)]
+                    if scen.noise_seeds is not None:
+                        row.append(scen.noise_seeds[sid])
+                    row += [metrics[c][j] for c in metric_cols]
+                    w.writerow([_fmt(v) for v in row])
+                    done.add(sid)
+                    new += 1
+                fh.write(buf.getvalue())
+                fh.flush()
+                bar.advance(len(b.ids))
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    table = read_table(out)
+    grid_values = {}
+    for g in grid:
+        key = g.split("=", 1)[0].strip()
+        grid_values[key] = sorted(set(scen.values[key]), key=scen.values[key].index)
+    result = SweepResult(
+        table=table,
+        keys=list(scen.keys),
+        grid_shape=scen.grid_shape,
+        grid_values=grid_values,
+        samples=scen.samples,
+        case_name=case.name,
+        out=out,
+        info={
+            "seed": int(seed),
+            "specs": scen.specs,
+            "evaluator": ev.name,
+            "runner": where,
+            "batches": len(batches),
+            "groups": len({b.group for b in batches}),
+            "new_scenarios": new,
+            "resumed_scenarios": n - new if resume else 0,
+            "elapsed_s": elapsed,
+            "scenarios_per_s": new / elapsed if elapsed > 0 else None,
+        },
+    )
+    if len(result) == n:
+        _write_parquet(table, out.with_suffix(".parquet"))
+    return result
+
+
+def _check_extremes(case: Case, text: str, scen: Scenarios, batch_keys: tuple[str, ...]) -> None:
+    """Validate the smallest and largest value of each per-scenario key against the schema."""
+    for key in scen.keys:
+        if key not in batch_keys:
+            continue
+        vals = scen.values[key]
+        if not vals or not isinstance(vals[0], (int, float)):
+            continue
+        for v in (min(vals), max(vals)):
+            item = f"{key}={toml_value(_expanded(case, key, v))}"
+            try:
+                parse_case(text, case.source, [item])
+            except CaseFileError as exc:
+                raise CaseFileError(f"sweep value {key} = {v!r}: {exc}") from None
+
+
+def _write_parquet(table: dict[str, np.ndarray], path: Path) -> Path | None:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    cols = {k: (v.astype(str) if v.dtype == object else v) for k, v in table.items()}
+    pq.write_table(pa.table(cols), str(path))
+    return path
+

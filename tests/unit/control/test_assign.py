@@ -1,0 +1,290 @@
+"""Pole assignment from receptances: the dissertation's gains and no-spillover properties."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from receptance import DesignError, SecondOrderSystem
+from receptance.control.assign import (
+    CallableReceptance,
+    closed_loop_poles,
+    complete_conjugates,
+    delayed_loop_roots,
+    full_assignment,
+    partial_assignment,
+    sampled_closed_loop_poles,
+)
+from tests.conftest import CASE3_C, CASE3_K, CASE3_M_PRINTED
+from tests.unit.models.test_system import random_system
+
+
+def nearest_rel(values, targets):
+    return max(np.min(np.abs(values - t)) / max(1.0, abs(t)) for t in targets)
+
+
+# ------------------------------------------------------------ dissertation values
+def test_case1_delay_free_gains(sys1):
+    d = partial_assignment(sys1, ["1j"], ["-1+1j"])
+    np.testing.assert_allclose(d.F, [[-2, -2]], atol=1e-10)  # printed F1 = [-2 -2]
+    np.testing.assert_allclose(d.G, [[-1, -1]], atol=1e-10)  # printed G1 = [-1 -1]
+    cl = closed_loop_poles(sys1, d.F, d.G)
+    assert nearest_rel(cl, [-1 + 1j, -1 - 1j, -1 + 2j, -1 - 2j]) < 1e-10
+    assert d.condition_number < 100 and d.solve_residual < 1e-12
+    assert np.all(d.target_residuals < 1e-12)
+
+
+def test_case1_delay_aware_gains_ref32(sys1):
+    d = partial_assignment(sys1, ["1j"], ["-1+1j"], delay=5.0)
+    # printed F2 = [-0.0103 -0.0103], G2 = [-0.0213 -0.0213]
+    np.testing.assert_allclose(d.F, [[-0.0103, -0.0103]], atol=5e-5)
+    np.testing.assert_allclose(d.G, [[-0.0213, -0.0213]], atol=5e-5)
+    # closed form g0 + mu f0 = (mu^2 + 1) e^{mu tau} (ERRATA E25)
+    mu = -1 + 1j
+    g0, f0 = d.G[0, 0], d.F[0, 0]
+    np.testing.assert_allclose(g0 + mu * f0, (mu**2 + 1) * np.exp(mu * 5.0), rtol=1e-12)
+    H = sys1.receptance_input(mu)[:, 0]
+    np.testing.assert_allclose((d.G[0] + mu * d.F[0]) @ H, np.exp(mu * 5.0), rtol=1e-12)
+
+
+def test_case1_delayed_roots_show_why_fsp_is_needed(sys1):
+    d1 = partial_assignment(sys1, ["1j"], ["-1+1j"])
+    roots = delayed_loop_roots(sys1, d1.F, d1.G, 5.0)
+    assert roots[0].s.real > 0  # unstable
+    assert abs(roots[0].s - (0.2218 + 0.6838j)) < 1e-3
+    assert all(r.residual < 1e-8 for r in roots)
+    d2 = partial_assignment(sys1, ["1j"], ["-1+1j"], delay=5.0)
+    roots2 = delayed_loop_roots(sys1, d2.F, d2.G, 5.0, count=8)
+    assert all(r.residual < 1e-8 for r in roots2)
+    s = np.array([r.s for r in roots2])
+    assert nearest_rel(s, [-1 + 1j, -1 - 1j]) < 1e-9  # the assigned poles are roots
+    right = max(roots2, key=lambda r: r.s.real).s
+    assert -0.02 < right.real < 0  # stable but slow
+    assert abs(abs(right.imag) - 1.0) < 0.01
+
+
+def test_delayed_roots_match_delay_free_poles_for_tiny_delay(sys1):
+    d = partial_assignment(sys1, ["1j"], ["-1+1j"])
+    roots = delayed_loop_roots(sys1, d.F, d.G, 1e-3, count=4)
+    assert nearest_rel(np.array([r.s for r in roots]), [-1 + 1j, -1 + 2j]) < 1e-2
+
+
+def test_case2_multi_input_gains(sys2):
+    d = partial_assignment(sys2, ["1j"], ["-1+1j"], alpha=[[1.0, 0.5]])
+    np.testing.assert_allclose(d.F, [[-0.5714, -0.5714], [-0.2857, -0.2857]], atol=5e-5)
+    np.testing.assert_allclose(d.G, [[-0.2857, -0.2857], [-0.1429, -0.1429]], atol=5e-5)
+    cl = closed_loop_poles(sys2, d.F, d.G)
+    assert nearest_rel(cl, [-1 + 1j, -1 - 1j, -1 + 2j, -1 - 2j]) < 1e-10
+
+
+def test_case3_gains_with_corrected_mass(sys3):
+    d = partial_assignment(sys3, ["-1.0382+38.2093j"], ["-10+20j"])
+    np.testing.assert_allclose(d.F, [[-0.0279, 0.0297]], atol=5e-5)  # matches printed
+    # printed G = [1.5767 -1.5038]: within 0.05 % (other printed entries are rounded, E38)
+    np.testing.assert_allclose(d.G, [[1.5767, -1.5038]], rtol=5e-4)
+    cl = closed_loop_poles(sys3, d.F, d.G)
+    assert nearest_rel(cl, [-10 + 20j, *sys3.poles[:2]]) < 1e-9
+
+
+def test_case3_printed_mass_gives_other_gains():
+    s = SecondOrderSystem(CASE3_M_PRINTED, CASE3_C, CASE3_K, [1, 0])
+    d = partial_assignment(s, [s.poles[2]], ["-10+20j"])
+    np.testing.assert_allclose(d.F, [[-0.330, 0.315]], atol=1e-3)
+    np.testing.assert_allclose(d.G, [[11.78, -12.66]], atol=1e-2)
+
+
+def test_case4_sampled_design_reproduces_printed_gains(sys4):
+    lam3 = sys4.poles[2]
+    mu = complex(-1, lam3.imag)
+    d = partial_assignment(sys4, ["0.0947+2.5229j"], [mu], domain="sampled", Ts=0.1)
+    # printed F = [-40.025 -3.9307 -7.0637] (F1 is -40.0245, E42), G = [-3.8827 7.1916 0.5330]
+    np.testing.assert_allclose(d.F, [[-40.0245, -3.9307, -7.0637]], atol=5e-5)
+    np.testing.assert_allclose(d.G, [[-3.8827, 7.1916, 0.5330]], atol=5e-5)
+    z = sampled_closed_loop_poles(sys4, d.F, d.G, 0.1)
+    kept = np.exp(np.r_[sys4.poles[:2], sys4.poles[4:]] * 0.1)
+    assert nearest_rel(z, [np.exp(mu * 0.1), np.exp(np.conj(mu) * 0.1), *kept]) < 1e-10
+    assert np.all(d.target_residuals < 1e-10)
+    # the printed gains in the continuous loop place the pair elsewhere (E19)
+    cl = closed_loop_poles(sys4, d.F, d.G)
+    assert np.min(np.abs(cl - (-0.914 + 2.402j))) < 2e-3
+
+
+def test_case4_continuous_design_differs(sys4):
+    lam3 = sys4.poles[2]
+    d = partial_assignment(sys4, [lam3], [complex(-1, lam3.imag)])
+    np.testing.assert_allclose(d.F, [[-44.83, -5.14, -8.11]], atol=5e-3)
+    np.testing.assert_allclose(d.G, [[-18.95, 5.36, -2.20]], atol=5e-3)
+    cl = closed_loop_poles(sys4, d.F, d.G)
+    assert nearest_rel(cl, [complex(-1, lam3.imag), *sys4.poles[:2], *sys4.poles[4:]]) < 1e-9
+
+
+def test_case4_left_eigenvectors_spill_over(sys4):
+    # ERRATA E19: kept rows with left eigenvectors do not keep the poles
+    e = sys4.eig()
+    model = CallableReceptance(sys4.receptance, sys4.B, poles=e.values, right=e.left)
+    lam3 = e.values[2]
+    d = partial_assignment(model, [lam3], [complex(-1, lam3.imag)])
+    cl = closed_loop_poles(sys4, d.F, d.G)
+    assert nearest_rel(cl, [*e.values[:2], *e.values[4:]]) > 1e-3
+
+
+def test_full_assignment_places_all_poles(sys1):
+    targets = [-1 + 1j, -2 + 2j]
+    d = full_assignment(sys1, targets)
+    cl = closed_loop_poles(sys1, d.F, d.G)
+    assert nearest_rel(cl, complete_conjugates(targets)) < 1e-10
+
+
+def test_full_assignment_with_delay_roots(sys1):
+    targets = [-0.5 + 1j, -0.8 + 2j]
+    d = full_assignment(sys1, targets, delay=0.5)
+    roots = delayed_loop_roots(sys1, d.F, d.G, 0.5, count=12)
+    assert nearest_rel(np.array([r.s for r in roots]), complete_conjugates(targets)) < 1e-9
+
+
+def test_callable_receptance_gives_same_design(sys1):
+    e = sys1.eig()
+    model = CallableReceptance(sys1.receptance, sys1.B, poles=e.values, right=e.right)
+    a = partial_assignment(model, ["1j"], ["-1+1j"])
+    b = partial_assignment(sys1, ["1j"], ["-1+1j"])
+    np.testing.assert_allclose(a.F, b.F)
+    np.testing.assert_allclose(a.G, b.G)
+
+
+# ------------------------------------------------------------ properties
+@given(
+    st.integers(0, 10_000),
+    st.integers(2, 6),
+    st.integers(1, 3),
+    st.booleans(),
+    st.integers(0, 2),
+    st.floats(0.2, 2.0),
+)
+@settings(max_examples=60, deadline=None)
+def test_partial_assignment_no_spillover(seed, n, m, symmetric, which, shift):
+    system = random_system(seed, n, m, symmetric)
+    lam = system.poles
+    complex_idx = [k for k in range(lam.size) if lam[k].imag > 1e-6]
+    assume(complex_idx)
+    k = complex_idx[which % len(complex_idx)]
+    mu = complex(lam[k].real - shift, lam[k].imag * (1 + 0.1 * shift))
+    rng = np.random.default_rng(seed)
+    alpha = rng.normal(size=(1, system.m)) + 0.1
+    try:
+        d = partial_assignment(system, [lam[k]], [mu], alpha=alpha)
+    except DesignError:
+        assume(False)
+    assume(d.condition_number < 1e8)
+    cl = closed_loop_poles(system, d.F, d.G)
+    assert nearest_rel(cl, [mu, np.conj(mu)]) < 1e-8
+    kept = np.delete(lam, [k, k + 1])
+    assert nearest_rel(cl, kept) < 1e-8
+    assert np.isrealobj(d.F) and d.F.shape == (system.m, system.n)
+
+
+@given(st.integers(0, 10_000), st.integers(2, 5), st.booleans(), st.floats(0.02, 0.3))
+@settings(max_examples=40, deadline=None)
+def test_sampled_assignment_no_spillover(seed, n, symmetric, Ts):
+    system = random_system(seed, n, 1, symmetric)
+    lam = system.poles
+    k = next((i for i in range(lam.size) if lam[i].imag > 1e-6), None)
+    assume(k is not None)
+    assume(np.max(np.abs(lam.imag)) * Ts < 2.5)  # no aliasing of poles
+    mu = complex(lam[k].real - 0.5, lam[k].imag)
+    try:
+        d = partial_assignment(system, [lam[k]], [mu], domain="sampled", Ts=Ts)
+    except DesignError:
+        assume(False)
+    assume(d.condition_number < 1e8)
+    z = sampled_closed_loop_poles(system, d.F, d.G, Ts)
+    kept = np.exp(np.delete(lam, [k, k + 1]) * Ts)
+    assert nearest_rel(z, [np.exp(mu * Ts), np.exp(np.conj(mu) * Ts)]) < 1e-8
+    assert nearest_rel(z, kept) < 1e-8
+
+
+# ------------------------------------------------------------ bad input
+def test_target_on_open_loop_pole(sys1):
+    with pytest.raises(DesignError, match="open-loop pole"):
+        partial_assignment(sys1, ["1j"], ["-1+2j"])
+
+
+def test_unknown_pole_to_move(sys1):
+    with pytest.raises(DesignError, match="not an open-loop eigenvalue"):
+        partial_assignment(sys1, ["3j"], ["-1+1j"])
+
+
+def test_real_target_for_complex_pair(sys1):
+    with pytest.raises(DesignError, match="real pole needs a real target"):
+        partial_assignment(sys1, ["1j"], [-2.0])
+
+
+def test_repeated_targets_in_full(sys1):
+    with pytest.raises(DesignError, match="twice"):
+        full_assignment(sys1, [-1.0, -1.0, -2 + 1j])
+
+
+def test_wrong_count_in_full(sys1):
+    with pytest.raises(DesignError, match="2n = 4"):
+        full_assignment(sys1, [-1 + 1j])
+
+
+def test_uncontrollable_mode():
+    # B excites only the symmetric mode [1, 1]: the antisymmetric mode -1 +- 2j is uncontrollable
+    s = SecondOrderSystem(np.eye(2), [[1, -1], [-1, 1]], [[3, -2], [-2, 3]], [[1], [1]])
+    with pytest.raises(DesignError, match="uncontrollable"):
+        partial_assignment(s, ["-1+2j"], ["-2+2j"])
+
+
+def test_uncontrollable_in_full_names_the_pole():
+    s = SecondOrderSystem(np.eye(2), [[1, -1], [-1, 1]], [[3, -2], [-2, 3]], [[1], [1]])
+    with pytest.raises(DesignError, match="singular"):
+        full_assignment(s, [-1 + 1j, -2 + 2j])
+
+
+def test_alpha_shape(sys2):
+    with pytest.raises(DesignError, match="alpha"):
+        partial_assignment(sys2, ["1j"], ["-1+1j"], alpha=[[1.0, 0.5, 2.0]])
+
+
+def test_mismatched_move_to(sys1):
+    with pytest.raises(DesignError, match="one target per pole"):
+        partial_assignment(sys1, ["1j", "-1+2j"], ["-1+1j"])
+
+
+def test_sampled_needs_Ts(sys1):
+    with pytest.raises(DesignError, match="sample time"):
+        partial_assignment(sys1, ["1j"], ["-1+1j"], domain="sampled")
+
+
+def test_callable_without_eigen_data(sys1):
+    model = CallableReceptance(sys1.receptance, sys1.B)
+    with pytest.raises(DesignError, match="eigen data"):
+        partial_assignment(model, ["1j"], ["-1+1j"])
+    d = full_assignment(model, [-1 + 1j, -2 + 1j])
+    assert d.F.shape == (1, 2)
+
+
+def test_complete_conjugates():
+    np.testing.assert_allclose(complete_conjugates([-1 + 1j, -2.0]), [-1 + 1j, -1 - 1j, -2.0])
+    np.testing.assert_allclose(complete_conjugates([-1 + 1j, -1 - 1j]), [-1 + 1j, -1 - 1j])
+
+
+@given(st.integers(0, 10_000), st.integers(2, 4), st.integers(2, 3))
+@settings(max_examples=30, deadline=None)
+def test_full_assignment_multi_input(seed, n, m):
+    system = random_system(seed, n, m, True)
+    rng = np.random.default_rng(seed + 1)
+    targets = [complex(-1 - k, 1 + 0.7 * k) for k in range(n)]
+    alpha = rng.normal(size=(n, system.m)) + 0.5
+    try:
+        d = full_assignment(system, targets, alpha=alpha)
+    except DesignError:
+        assume(False)
+    assume(d.condition_number < 1e8)
+    # the design itself: every target is a root of det(I - (G + mu F) H(mu) B) to rounding
+    assert np.all(d.target_residuals < 1e-9)
+    # checking by eig of the closed loop is only as accurate as that eigenproblem: with gains
+    # of 1e5 (seed 401) the eigenvalue condition numbers reach 4e4 and eig alone errs by 4e-8
+    assume(max(np.abs(d.F).max(), np.abs(d.G).max()) < 1e3)
+    cl = closed_loop_poles(system, d.F, d.G)
+    assert nearest_rel(cl, complete_conjugates(targets)) < 1e-8

@@ -1,0 +1,111 @@
+"""Case files: built-ins, overrides, validation errors naming the key."""
+
+import numpy as np
+import pytest
+
+from receptance import CaseFileError
+from receptance.studies.cases import (
+    apply_override,
+    builtin_names,
+    builtin_text,
+    load_case,
+    parse_case,
+)
+from receptance.studies.design import design_case
+
+MINIMAL = """
+name = "mini"
+[plant]
+M = [[1.0, 0.0], [0.0, 1.0]]
+C = [[0.1, 0.0], [0.0, 0.1]]
+K = [[2.0, -1.0], [-1.0, 2.0]]
+B = [[1.0], [0.0]]
+[design]
+move = ["-0.05+0.998749j"]
+to = ["-1+1j"]
+"""
+
+
+def test_builtins_load_and_design():
+    assert builtin_names() == ["case1", "case2", "case3", "case4"]
+    for name in builtin_names():
+        case = load_case(name)
+        assert case.name == name
+        result = design_case(case)
+        assert result.design.F.shape == (case.m, case.n)
+        assert np.all(np.isfinite(result.design.F))
+
+
+def test_builtin_values_follow_errata():
+    c3 = load_case("case3")
+    assert c3["plant"]["M"][0, 0] == pytest.approx(0.00474)  # E38
+    c4 = load_case("case4")
+    assert c4["compensation"]["initial_right"][0] == 0.0  # E45
+    assert c4["predictor"]["a"] == pytest.approx(np.exp(-0.5), rel=1e-12)  # E41
+    c1 = load_case("case1")
+    assert c1["plant.dead_zone"]["left"][0] == pytest.approx(0.75)  # E3, magnitude
+
+
+def test_overrides_apply_before_validation():
+    case = load_case("case1", ["plant.delay=2.5", 'design.to=["-2+1j"]', "design.delay_aware=true"])
+    assert case.delay == 2.5
+    np.testing.assert_allclose(case["design"]["to"], [-2 + 1j])
+    assert case["design"]["delay_aware"] is True
+    raw = {"a": {"b": 1}}
+    apply_override(raw, "a.c.d=word")
+    assert raw["a"]["c"]["d"] == "word"
+
+
+def test_minimal_case_and_defaults():
+    case = parse_case(MINIMAL)
+    assert case.delay == 0.0 and case["predictor"]["kind"] == "none"
+    assert not case.has("plant.dead_zone")
+    d = design_case(case).design
+    assert d.F.shape == (1, 2)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (("[design]", "[design]\nbogus = 1"), "unknown key 'design.bogus'"),
+        (("B = [[1.0], [0.0]]", "B = [[1.0], [0.0], [3.0]]"), r"\[plant\]: B has shape"),
+        (("M = [[1.0, 0.0], [0.0, 1.0]]", "M = [[1.0, 0.0], [0.0]]"), "'plant.M'.*same length"),
+        (("M = [[1.0, 0.0], [0.0, 1.0]]", 'M = "eye"'), "'plant.M': expected a matrix"),
+        (('to = ["-1+1j"]', 'to = ["minus one"]'), "'design.to'.*not a complex"),
+        (('to = ["-1+1j"]', 'to = ["-1+1j", "-2"]'), "same length"),
+        (("[design]", "[design]\nmethod = \"magic\""), "'design.method': expected one of"),
+        (("[design]", "[simulation]\nx0 = [1.0]\n[design]"), "'simulation.x0': expected 2 values"),
+        (("[design]", "[plant.dead_zone]\nright = [-0.1]\nleft = [0.1]\n[design]"), "magnitudes"),
+        (("[design]", "[plant.dead_zone]\nright = [0.1]\n[design]"), "missing key 'plant.dead_zone.left'"),
+        (("[design]", "[predictor]\nkind = \"continuous\"\n[design]"), "needs key 'predictor.tau_f'"),
+        (("[design]", "[simulation]\nstep = -1.0\n[design]"), "'simulation.step': must be > 0"),
+        (("C = [[0.1, 0.0], [0.0, 0.1]]", "C = [[0.1, 0.0], [0.0, nan]]"), "finite"),
+        (("[design]", "[design]\nmethod = \"given\""), "needs key 'design.F'"),
+        (("[plant]", "[plant]\ndelay = true"), "'plant.delay': expected a number"),
+    ],
+)
+def test_malformed_cases_name_the_key(edit, match):
+    old, new = edit
+    text = MINIMAL.replace(old, new, 1)
+    with pytest.raises(CaseFileError, match=match):
+        parse_case(text)
+
+
+def test_not_toml_and_missing_plant(tmp_path):
+    with pytest.raises(CaseFileError, match="not valid TOML"):
+        parse_case("this is = = not toml")
+    with pytest.raises(CaseFileError, match=r"missing table \[plant\]"):
+        parse_case('name = "x"')
+    with pytest.raises(CaseFileError, match="neither a built-in"):
+        load_case(tmp_path / "absent.toml")
+    with pytest.raises(CaseFileError, match="KEY=VALUE"):
+        load_case("case1", ["plant.delay"])
+    with pytest.raises(CaseFileError, match="no built-in case"):
+        builtin_text("case9")
+
+
+def test_case_from_path(tmp_path):
+    p = tmp_path / "mine.toml"
+    p.write_text(MINIMAL.replace('name = "mini"\n', ""))
+    case = load_case(p)
+    assert case.name == "mine"

@@ -1,0 +1,66 @@
+"""A case whose design model is measured FRFs (plant.frf): design on the true plant."""
+
+import numpy as np
+import pytest
+
+from receptance import CaseFileError
+from receptance.control.assign import closed_loop_poles
+from receptance.models.frf.identify import synthetic_frf, write_frf_csv
+from receptance.studies.cases import builtin_text, load_case
+from receptance.studies.design import design_case
+
+
+def _case3_with_frf(tmp_path, noise, keep_matrices=True):
+    true = load_case("case3").system
+    data = synthetic_frf(true, 0.2, 10.0, 0.005, noise=noise, seed=3)
+    write_frf_csv(data, tmp_path / "h.csv")
+    text = builtin_text("case3").replace('delay = 0.1\n', 'delay = 0.1\nfrf = "h.csv"\n')
+    if not keep_matrices:
+        for key in ("M", "C", "K"):
+            text = "\n".join(line for line in text.splitlines() if not line.startswith(f"{key} = "))
+    p = tmp_path / "case3_measured.toml"
+    p.write_text(text)
+    return p, true
+
+
+def test_design_from_measured_frf_places_poles_on_true_plant(tmp_path):
+    path, true = _case3_with_frf(tmp_path, noise=0.01)
+    case = load_case(path)
+    assert case.measured_model is not None
+    result = design_case(case)
+    cl = closed_loop_poles(true, result.design.F, result.design.G)
+    target = -10 + 20j
+    assert np.min(np.abs(cl - target)) / abs(target) < 0.02
+    kept = true.poles[:2]
+    for lam in kept:
+        assert np.min(np.abs(cl - lam)) / abs(lam) < 0.02
+
+
+def test_measured_only_case_uses_equivalent_system(tmp_path):
+    path, true = _case3_with_frf(tmp_path, noise=0.0, keep_matrices=False)
+    case = load_case(path)
+    np.testing.assert_allclose(np.sort_complex(case.system.poles), np.sort_complex(true.poles),
+                               rtol=1e-4)
+
+
+def test_missing_frf_file(tmp_path):
+    text = builtin_text("case3").replace('delay = 0.1\n', 'delay = 0.1\nfrf = "none.csv"\n')
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    with pytest.raises(CaseFileError, match="plant.frf"):
+        load_case(p)
+
+
+def test_whole_loop_from_measured_frf_converges_on_true_plant(tmp_path):
+    # gains, predictor filter, FSP model and UIO model all from 1 %-noise FRFs; true plant M, C, K
+    from receptance.studies.build import simulate_case
+
+    path, true = _case3_with_frf(tmp_path, noise=0.01)
+    case = load_case(path, ["simulation.t_final=40"])
+    assert case.controller_model is not case.system
+    r = simulate_case(case)
+    m = r.metrics()
+    assert not m["diverged"]
+    assert abs(m["estimate_errors"]["right"][0]) < 0.05 * 0.04
+    assert abs(m["estimate_errors"]["left"][0]) < 0.05 * 0.03
+    assert m["max_abs_x_last10"] < 0.1 * 0.1  # from x1(0) = 0.1 rad

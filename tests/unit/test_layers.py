@@ -1,0 +1,67 @@
+"""The floors hold: no import cycle between modules, and the lower floors load no matplotlib."""
+
+import subprocess
+import sys
+
+import grimp
+
+
+def _cycles(graph) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.find_modules_directly_imported_by(v):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for m in sorted(graph.modules):
+        if m not in index:
+            visit(m)
+    return found
+
+
+def test_no_module_level_import_cycle():
+    graph = grimp.build_graph("receptance")
+    assert len(graph.modules) > 30
+    assert _cycles(graph) == []
+
+
+def test_design_and_simulation_floors_do_not_import_matplotlib():
+    code = ("import sys\n"
+            "import receptance.control.assign, receptance.control.controller\n"
+            "import receptance.control.deadzone, receptance.control.predictor\n"
+            "import receptance.simulation.simulate, receptance.studies.build\n"
+            "import receptance.studies.design, receptance.models.frf.identify\n"
+            "from receptance import partial_assignment, simulate, SecondOrderSystem\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_public_api_from_the_top():
+    import receptance
+
+    for name in receptance.__all__:
+        assert getattr(receptance, name) is not None, name
+    assert receptance.partial_assignment.__module__ == "receptance.control.assign"
