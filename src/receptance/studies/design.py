@@ -10,13 +10,11 @@ from typing import Any
 import numpy as np
 
 from receptance.control import predictor as pr
-from receptance.control.assign import (
+from receptance.control.assign import Design, full_assignment, partial_assignment
+from receptance.control.roots import (
     DelayedRoot,
-    Design,
     closed_loop_poles,
     delayed_loop_roots,
-    full_assignment,
-    partial_assignment,
     sampled_closed_loop_poles,
 )
 from receptance.errors import CaseFileError, DesignError

@@ -8,11 +8,13 @@ from hypothesis import strategies as st
 from receptance import DesignError, SecondOrderSystem
 from receptance.control.assign import (
     CallableReceptance,
-    closed_loop_poles,
     complete_conjugates,
-    delayed_loop_roots,
     full_assignment,
     partial_assignment,
+)
+from receptance.control.roots import (
+    closed_loop_poles,
+    delayed_loop_roots,
     sampled_closed_loop_poles,
 )
 from tests.conftest import CASE3_C, CASE3_K, CASE3_M_PRINTED

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from receptance import CaseFileError
-from receptance.control.assign import closed_loop_poles
+from receptance.control.roots import closed_loop_poles
 from receptance.models.frf.identify import synthetic_frf, write_frf_csv
 from receptance.studies.cases import builtin_text, load_case
 from receptance.studies.design import design_case

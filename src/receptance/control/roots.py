@@ -1,0 +1,169 @@
+"""Closed-loop spectra of a design: delay-free, sampled, and with input delay.
+
+The delayed loop ``M s^2 + (C - B F e^{-s tau}) s + (K - B G e^{-s tau})`` has infinitely
+many roots; :func:`delayed_loop_roots` finds the rightmost ones by Chebyshev collocation of
+the DDE's infinitesimal generator, refined by Newton's method on ``det T(s)`` (residuals
+reported).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from receptance.errors import DesignError
+from receptance.models.system import SecondOrderSystem, as_matrix, sort_eigenvalues
+
+__all__ = ["DelayedRoot", "closed_loop_poles", "delayed_loop_roots", "sampled_closed_loop_poles"]
+
+
+def closed_loop_poles(system: SecondOrderSystem, F: Any, G: Any) -> np.ndarray:
+    """Eigenvalues of the delay-free closed loop ``M s^2 + (C - BF) s + (K - BG)`` (eq. 2.28)."""
+    return system.closed_loop(F, G).poles
+
+
+def sampled_closed_loop_poles(
+    system: SecondOrderSystem, F: Any, G: Any, Ts: float
+) -> np.ndarray:
+    """Discrete poles of ``xi[k+1] = (Ad + Bd [G F]) xi[k]`` (held ``u = F x' + G x``).
+
+    Returns the z-plane eigenvalues sorted like continuous ones (by ``log(z)/Ts``).
+    """
+    F = as_matrix(F, "F", (system.m, system.n))
+    G = as_matrix(G, "G", (system.m, system.n))
+    zoh = system.zoh(Ts)
+    z = np.linalg.eigvals(zoh.Ad + zoh.Bd @ np.hstack([G, F]))
+    order = sort_eigenvalues(np.log(z.astype(complex)) / Ts)
+    return z[order]
+
+
+@dataclass(frozen=True)
+class DelayedRoot:
+    """A characteristic root of the delayed loop and its relative residual.
+
+    ``residual`` is ``sigma_min(T(s)) / ||T(s)||_2`` with
+    ``T(s) = M s^2 + (C - B F e^{-s tau}) s + K - B G e^{-s tau}``.
+    """
+
+    s: complex
+    residual: float
+
+
+def _char_matrix(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, tau: float, s: complex):
+    e = np.exp(-s * tau)
+    BF = system.B @ F
+    BG = system.B @ G
+    T = system.M * s**2 + (system.C - BF * e) * s + system.K - BG * e
+    dT = 2 * system.M * s + system.C - BF * e + tau * e * BF * s + tau * e * BG
+    return T, dT
+
+
+def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points on [-1, 1] (descending from 1) and the differentiation matrix."""
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c = c * (-1.0) ** np.arange(N + 1)
+    X = np.tile(x, (N + 1, 1)).T
+    dX = X - X.T
+    D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
+    D = D - np.diag(D.sum(axis=1))
+    return x, D
+
+
+def delayed_loop_roots(
+    system: SecondOrderSystem,
+    F: Any,
+    G: Any,
+    delay: float,
+    *,
+    count: int = 6,
+    nodes: int | None = None,
+    tol: float = 1e-8,
+) -> list[DelayedRoot]:
+    """Rightmost roots of ``det(M s^2 + (C - B F e^{-s tau}) s + K - B G e^{-s tau}) = 0``.
+
+    The delay equation ``xi' = A0 xi(t) + A1 xi(t - tau)`` is discretised
+    spectrally (Chebyshev collocation of its infinitesimal generator on
+    ``[-tau, 0]``); each eigenvalue of the discretisation is refined by Newton's
+    method on ``det T(s)`` (step ``1 / tr(T^-1 T')``) and kept when its relative
+    residual is below ``tol``.
+
+    Parameters
+    ----------
+    system : SecondOrderSystem
+    F, G : array_like, shape (m, n)
+    delay : float
+        Input delay ``tau >= 0`` [s]; 0 gives the delay-free poles.
+    count : int
+        How many roots (rightmost first, conjugates both listed) to return.
+    nodes : int, optional
+        Collocation nodes; default grows with the delay.
+    tol : float
+        Residual a refined root must reach.
+
+    Returns
+    -------
+    list of DelayedRoot
+        Sorted by decreasing real part.
+    """
+    F = as_matrix(F, "F", (system.m, system.n))
+    G = as_matrix(G, "G", (system.m, system.n))
+    if not np.isfinite(delay) or delay < 0:
+        raise DesignError(f"delay must be finite and >= 0, got {delay}")
+    if delay == 0:
+        poles = closed_loop_poles(system, F, G)
+        roots = []
+        for s in poles:
+            T, _ = _char_matrix(system, F, G, 0.0, s)
+            res = float(np.linalg.svd(T, compute_uv=False)[-1] / np.linalg.norm(T, 2))
+            roots.append(DelayedRoot(complex(s), res))
+        roots.sort(key=lambda r: (-r.s.real, -r.s.imag))
+        return roots[:count]
+    n = system.n
+    A0, _ = system.first_order()
+    Minv = np.linalg.inv(system.M)
+    A1 = np.zeros((2 * n, 2 * n))
+    A1[n:, :n] = Minv @ system.B @ G
+    A1[n:, n:] = Minv @ system.B @ F
+    N = nodes if nodes is not None else int(min(120, max(30, 12 * delay * _freq_scale(system))))
+    _, D = _cheb(N)
+    D = D * (2.0 / delay)
+    d = 2 * n
+    A = np.kron(D, np.eye(d))
+    A[:d, :] = 0.0
+    A[:d, :d] = A0
+    A[:d, N * d :] = A1
+    guesses = np.linalg.eigvals(A)
+    guesses = guesses[np.argsort(-guesses.real)]
+    found: list[DelayedRoot] = []
+    for g in guesses[: max(4 * count, 20)]:
+        s = complex(g)
+        ok = False
+        for _ in range(50):
+            T, dT = _char_matrix(system, F, G, delay, s)
+            try:
+                step = 1.0 / np.trace(np.linalg.solve(T, dT))
+            except np.linalg.LinAlgError:
+                ok = True
+                break
+            s = s - step
+            if abs(step) <= 1e-14 * max(1.0, abs(s)):
+                ok = True
+                break
+        T, _ = _char_matrix(system, F, G, delay, s)
+        res = float(np.linalg.svd(T, compute_uv=False)[-1] / np.linalg.norm(T, 2))
+        if not (ok or res < tol) or res >= tol or not np.isfinite(s):
+            continue
+        if any(abs(s - r.s) <= 1e-7 * max(1.0, abs(s)) for r in found):
+            continue
+        found.append(DelayedRoot(s, res))
+    found.sort(key=lambda r: (-round(r.s.real, 10), -r.s.imag))
+    return found[:count]
+
+
+def _freq_scale(system: SecondOrderSystem) -> float:
+    """A frequency scale [rad/s] of the plant, for choosing collocation nodes."""
+    return float(max(1.0, np.max(np.abs(system.poles))))
