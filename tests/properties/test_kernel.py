@@ -29,7 +29,11 @@ def _run_case(case, engine, t_final, overrides=None, **kw):
 
 
 def _assert_same(a, b, rel=1e-12):
+    # the generic kernel, asked for by name: whatever the kernel cache holds, it is the one
+    # compared with numpy here (the specialised kernel is compared with it bit for bit in
+    # test_kernel_gen.py)
     assert a.info["engine"] == "numpy" and b.info["engine"] == "compiled"
+    assert b.info["kernel"] == "generic"
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_array_equal(a.diverged, b.diverged)
     np.testing.assert_array_equal(a.diverged_at, b.diverged_at)
@@ -56,7 +60,7 @@ BATCH1 = {
 def test_case1_full_scheme_batch_with_model_errors_matches_numpy():
     case = load_case("case1")
     a, ca = _run_case(case, "numpy", 25.0, BATCH1, record_every=0.05)
-    b, cb = _run_case(case, "compiled", 25.0, BATCH1, record_every=0.05)
+    b, cb = _run_case(case, "generic", 25.0, BATCH1, record_every=0.05)
     _assert_same(a, b)
     assert np.max(np.abs(a.right - 1.4)) > 0.1  # the estimates moved: a real check
     assert len(set(b.delay_steps.tolist())) == 3  # per-scenario true delays
@@ -84,7 +88,7 @@ def test_case4_discrete_fsp_unstable_plant_matches_numpy():
     over = {"simulation.model_error.alpha_C": [0.0, 0.04],
             "plant.dead_zone.right": [[0.5], [0.3]], "plant.dead_zone.left": [[0.5], [0.6]]}
     a, ca = _run_case(case, "numpy", 30.0, over)
-    b, cb = _run_case(case, "compiled", 30.0, over)
+    b, cb = _run_case(case, "generic", 30.0, over)
     _assert_same(a, b)
     assert np.max(np.abs(a.omega)) > 1e-3
     _assert_same_predictor_state(ca, cb)
@@ -121,7 +125,7 @@ def test_compiled_controller_step_then_sync_leaves_the_objects_in_the_numpy_stat
 def test_other_blocks_match_numpy(changes):
     case = load_case("case1", changes)
     a, _ = _run_case(case, "numpy", 15.0)
-    b, _ = _run_case(case, "compiled", 15.0)
+    b, _ = _run_case(case, "generic", 15.0)
     _assert_same(a, b)
 
 
@@ -137,7 +141,7 @@ def test_plain_smith_predictor_exact_inverse_fixed_break_points_match_numpy(sys1
         return simulate(plant, c, t_final=20.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0],
                         engine=engine)
 
-    a, b = run("numpy"), run("compiled")
+    a, b = run("numpy"), run("generic")
     _assert_same(a, b)
     assert np.all(a.right == 0.8) and np.max(np.abs(a.u_hat)) > 0.8
 
@@ -146,7 +150,7 @@ def test_excitation_and_noise_with_per_scenario_seeds_match_numpy():
     case = load_case("case3")
     s = case["simulation"]
     runs = []
-    for engine in ("numpy", "compiled"):
+    for engine in ("numpy", "generic"):
         ctl = build_controller(case)
         runs.append(simulate(build_plant(case), ctl, t_final=0.6, h=s["step"], x0=s["x0"],
                              xdot0=s["xdot0"], batch=3, engine=engine,
@@ -163,7 +167,7 @@ def test_divergence_detection_and_truncation_match_numpy(sys1):
         return simulate(plant, c, t_final=400.0, h=0.01, x0=[3, 1], xdot0=[0.2, 0.1],
                         divergence_limit=1e3, engine=engine)
 
-    a, b = run("numpy"), run("compiled")
+    a, b = run("numpy"), run("generic")
     _assert_same(a, b)
     assert b.diverged.all() and b.t[-1] < 400.0  # the run stopped at the last divergence
     assert b.diverged_at[0] != b.diverged_at[1]
@@ -177,7 +181,7 @@ def test_partial_divergence_matches_numpy(sys1):
         return simulate(plant, c, t_final=200.0, h=0.01, x0=[3, 1], xdot0=[0.2, 0.1],
                         divergence_limit=1e3, engine=engine)
 
-    a, b = run("numpy"), run("compiled")
+    a, b = run("numpy"), run("generic")
     _assert_same(a, b)
     assert b.diverged.tolist() == [False, True] and b.t[-1] == 200.0
     assert np.all(b.x[b.t > b.diverged_at[1] + 0.1, 1] == b.x[-1, 1])  # frozen
@@ -281,7 +285,7 @@ def test_block_split_does_not_change_the_numbers(monkeypatch):
     runs = []
     for width in (256, 2):
         monkeypatch.setattr(kernel, "BLOCK", width)
-        runs.append(_run_case(case, "compiled", 8.0, over)[0])
+        runs.append(_run_case(case, "generic", 8.0, over)[0])
     for k in ARRAYS:
         np.testing.assert_array_equal(getattr(runs[0], k), getattr(runs[1], k), err_msg=k)
     assert runs[0].x.shape[1] == 5

@@ -609,7 +609,9 @@ def specialised_loop(pack: K.ControllerPack, *, shared: bool, has_noise: bool,
             _sources[skey] = (src, hashlib.sha256(src.encode()).hexdigest()[:16])
         src, key = _sources[skey]
     name = f"receptance_kernel_{key}"
-    roots = (cache_dir(), Path(tempfile.gettempdir()) / "receptance-kernels")
+    roots: tuple[Path, ...] = (cache_dir(),)
+    if not os.environ.get("RECEPTANCE_KERNEL_CACHE"):  # the user cache, else the temporary one
+        roots += (Path(tempfile.gettempdir()) / "receptance-kernels",)
     with _lock:
         if key in _loaded:
             return _loaded[key]
