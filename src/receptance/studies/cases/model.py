@@ -1,0 +1,654 @@
+"""The typed case: one frozen dataclass per table of a case file.
+
+A case file is validated once, at the door (:meth:`Case.from_raw`): every key against
+:data:`~receptance.studies.cases.schema.SCHEMA` (one value at a time), then the keys
+against each other (lengths against ``n`` and ``m``, required combinations). What comes
+out is a :class:`Case` whose tables are attributes: ``case.plant.delay``,
+``case.plant.dead_zone`` (a :class:`DeadZoneSpec` or None), ``case.compensation.kind``,
+``case.simulation.noise``. Arrays in it are read-only.
+
+The field names of each spec are the keys of its table, so a dotted key of a case file
+(``simulation.model_error.alpha_K``) reads as the attribute path
+``case.simulation.model_error.alpha_K``. Dotted keys stay the user-facing language of
+changes (:meth:`Case.with_changes`, ``--set KEY=VALUE``): a changed case is re-validated
+from its raw TOML.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from receptance.errors import CaseFileError, ReceptanceError
+from receptance.studies.cases.schema import SCHEMA, children, plain, section, validate_raw
+
+if TYPE_CHECKING:
+    from receptance.models.system import SecondOrderSystem
+
+__all__ = [
+    "Case",
+    "CompensationSpec",
+    "DeadZoneSpec",
+    "DesignSpec",
+    "ExcitationSpec",
+    "ModelErrorSpec",
+    "PlantSpec",
+    "PredictorSpec",
+    "SensorNoiseSpec",
+    "SimulationSpec",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class DeadZoneSpec:
+    """``[plant.dead_zone]``: the true dead zone (the controller does not know it).
+
+    Attributes
+    ----------
+    right : ndarray
+        Right break points ``b_r >= 0``, one per input.
+    left : ndarray
+        Left break points as magnitudes ``b_l >= 0``: the dead band is ``-left <= u <= right``.
+    """
+
+    right: np.ndarray
+    left: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PlantSpec:
+    """``[plant]``: the nominal model, its delay and units, the true dead zone.
+
+    Attributes
+    ----------
+    M, C, K : ndarray or None
+        Mass, damping, stiffness (``n x n``); None when the plant is only ``frf``.
+    B : ndarray or None
+        Input matrix (``n x m``); None with ``frf`` (read from the file).
+    delay : float
+        Input delay ``tau`` [s].
+    units : str
+        Documentation of the units used (``"SI"``).
+    dof_units, input_units : tuple of str or None
+        Units of each displacement / input as given (see :attr:`Case.dof_units`).
+    frf : str or None
+        Path of measured FRFs to design from (relative to the case file).
+    frf_n_modes : int or None
+        Modes to identify from ``frf`` (None: the identification chooses).
+    frf_symmetric : bool
+        Identify a symmetric modal model.
+    dead_zone : DeadZoneSpec or None
+        The true dead zone, or None without ``[plant.dead_zone]``.
+    """
+
+    M: np.ndarray | None
+    C: np.ndarray | None
+    K: np.ndarray | None
+    B: np.ndarray | None
+    delay: float
+    units: str
+    dof_units: tuple[str, ...] | None
+    input_units: tuple[str, ...] | None
+    frf: str | None
+    frf_n_modes: int | None
+    frf_symmetric: bool
+    dead_zone: DeadZoneSpec | None
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSpec:
+    """``[design]``: how the gains ``F``, ``G`` are found.
+
+    Attributes
+    ----------
+    method : {"partial", "full", "given"}
+    move, to : ndarray or None
+        Partial: open-loop poles to move and their targets (complex).
+    poles : ndarray or None
+        Full: the targets (complex).
+    alpha : ndarray or None
+        One ``m``-vector per target, shape ``(targets, m)``.
+    delay_aware : bool
+        Design for the delayed loop without predictor (reference [32]).
+    domain : {"continuous", "sampled"}
+    Ts : float or None
+        Sample time of a sampled design [s].
+    F, G : ndarray or None
+        Given: the gains, ``(m, n)``.
+    """
+
+    method: str
+    move: np.ndarray | None
+    to: np.ndarray | None
+    poles: np.ndarray | None
+    alpha: np.ndarray | None
+    delay_aware: bool
+    domain: str
+    Ts: float | None
+    F: np.ndarray | None
+    G: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class PredictorSpec:
+    """``[predictor]``: the finite spectrum assignment predictor.
+
+    Attributes
+    ----------
+    kind : {"continuous", "discrete", "none"}
+    tau_f : float or None
+        Continuous: filter time constant [s].
+    resonances : ndarray or None
+        Continuous: frequencies ``w_i`` [rad/s] where ``1 - phi(jw) e^{-jw tau} = 0``.
+    delta : float
+        Continuous: added damping of the perturbed receptance ``H_delta``.
+    a : float or None
+        Discrete: filter pole.
+    Ts : float or None
+        Discrete: sample time [s].
+    """
+
+    kind: str
+    tau_f: float | None
+    resonances: np.ndarray | None
+    delta: float
+    a: float | None
+    Ts: float | None
+
+
+@dataclass(frozen=True, eq=False)
+class ExcitationSpec:
+    """``[compensation.excitation]``: a square wave added to ``v``.
+
+    Attributes
+    ----------
+    amplitude : float
+    frequency : float
+        [Hz].
+    duration : float
+        [s]; ``inf``: the whole run.
+    """
+
+    amplitude: float
+    frequency: float
+    duration: float
+
+
+@dataclass(frozen=True, eq=False)
+class CompensationSpec:
+    """``[compensation]``: dead-zone compensation.
+
+    Attributes
+    ----------
+    kind : {"uio", "reference15", "inverse", "none"}
+    Ts : float or None
+        Sample time of the observer and control law [s].
+    beta : float
+        Anti-chattering slope of ``gamma(v) = v + sat(beta v)``.
+    gain_right, gain_left : ndarray or None
+        Adaptation gains ``K_r``, ``K_l``, one per input.
+    initial_right, initial_left : ndarray or None
+        Initial estimates (magnitudes), one per input.
+    excitation : ExcitationSpec or None
+        Persistent excitation, or None.
+    """
+
+    kind: str
+    Ts: float | None
+    beta: float
+    gain_right: np.ndarray | None
+    gain_left: np.ndarray | None
+    initial_right: np.ndarray | None
+    initial_left: np.ndarray | None
+    excitation: ExcitationSpec | None
+
+
+@dataclass(frozen=True, eq=False)
+class SensorNoiseSpec:
+    """``[simulation.noise]``: band-limited white noise on every sensor.
+
+    Attributes
+    ----------
+    power : float
+        Noise power ``P`` (variance ``P / sample_time``).
+    sample_time : float
+        Hold time ``T`` [s].
+    seed : int
+    """
+
+    power: float
+    sample_time: float
+    seed: int
+
+
+@dataclass(frozen=True, eq=False)
+class ModelErrorSpec:
+    """``[simulation.model_error]``: relative errors of the true plant (default 0).
+
+    Attributes
+    ----------
+    alpha_M, alpha_C, alpha_K, alpha_tau : float
+        The true plant is ``M(1+alpha_M)``, ``C(1+alpha_C)``, ``K(1+alpha_K)`` with
+        delay ``tau(1+alpha_tau)``.
+    """
+
+    alpha_M: float = 0.0
+    alpha_C: float = 0.0
+    alpha_K: float = 0.0
+    alpha_tau: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationSpec:
+    """``[simulation]``: horizon, base step, initial state, noise and model error.
+
+    Attributes
+    ----------
+    t_final : float
+        Horizon [s].
+    step : float
+        Base step ``h`` [s].
+    x0, xdot0 : ndarray or None
+        Initial displacement and velocity (None: zeros).
+    noise : SensorNoiseSpec or None
+    model_error : ModelErrorSpec
+        Always present (zeros when the table is not given).
+    """
+
+    t_final: float
+    step: float
+    x0: np.ndarray | None
+    xdot0: np.ndarray | None
+    noise: SensorNoiseSpec | None
+    model_error: ModelErrorSpec
+
+
+#: Table path -> the spec class that holds it (its fields: the table's keys, then its
+#: sub-tables by name).
+SPECS: dict[str, type] = {
+    "plant": PlantSpec,
+    "plant.dead_zone": DeadZoneSpec,
+    "design": DesignSpec,
+    "predictor": PredictorSpec,
+    "compensation": CompensationSpec,
+    "compensation.excitation": ExcitationSpec,
+    "simulation": SimulationSpec,
+    "simulation.noise": SensorNoiseSpec,
+    "simulation.model_error": ModelErrorSpec,
+}
+
+
+def _typed(values: dict[str, dict[str, Any] | None], path: str) -> Any:
+    """The spec of table ``path`` (with its sub-tables) from validated values, or None."""
+    conv = values[path]
+    if conv is None:
+        return None
+    kids = {kid: _typed(values, f"{path}.{kid}") for kid in children(path)}
+    return SPECS[path](**conv, **kids)
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case file.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    source : str
+        Built-in name or file path it came from.
+    raw : dict
+        The TOML content after overrides (what ``receptance show`` prints).
+    plant : PlantSpec
+    design : DesignSpec
+    predictor : PredictorSpec
+    compensation : CompensationSpec
+    simulation : SimulationSpec
+    """
+
+    name: str
+    description: str
+    source: str
+    raw: dict[str, Any] = field(repr=False)
+    plant: PlantSpec = field(repr=False)
+    design: DesignSpec = field(repr=False)
+    predictor: PredictorSpec = field(repr=False)
+    compensation: CompensationSpec = field(repr=False)
+    simulation: SimulationSpec = field(repr=False)
+    _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    @classmethod
+    def from_raw(
+        cls,
+        raw: dict[str, Any],
+        source: str = "<string>",
+        *,
+        name: str | None = None,
+        description: str | None = None,
+        cache: dict[str, Any] | None = None,
+    ) -> Case:
+        """Validate a raw TOML dict into a case (every key, then the keys together).
+
+        Parameters
+        ----------
+        raw : dict
+            The TOML content (after overrides).
+        source : str
+            Built-in name or path (relative ``plant.frf`` paths are read from its folder).
+        name, description : str, optional
+            Instead of the file's own (default: its ``name``, else the stem of ``source``).
+        cache : dict, optional
+            Identified FRF model to reuse (:meth:`with_changes` when the FRF is untouched).
+
+        Returns
+        -------
+        Case
+
+        Raises
+        ------
+        CaseFileError
+            A key is unknown, of the wrong kind or shape, or keys do not fit together.
+        """
+        values = validate_raw(raw)
+        top = values[""]
+        assert top is not None
+        case = cls(
+            name=name if name is not None else (top["name"] or Path(source).stem),
+            description=description if description is not None else top["description"],
+            source=source,
+            raw=raw,
+            plant=_typed(values, "plant"),
+            design=_typed(values, "design"),
+            predictor=_typed(values, "predictor"),
+            compensation=_typed(values, "compensation"),
+            simulation=_typed(values, "simulation"),
+            _cache={} if cache is None else cache,
+        )
+        _check_consistency(case)
+        return case
+
+    # ------------------------------------------------------- compatibility (string keys)
+    def __getitem__(self, path: str) -> dict[str, Any]:
+        """The table ``path`` as a dict of its keys (compatibility; read the attributes).
+
+        ``case["plant.dead_zone"]["right"]`` is ``case.plant.dead_zone.right``. The dict
+        is a fresh copy (with ``"_present"``: whether the table was given); an absent
+        table gives the schema defaults, as before the case was typed.
+        """
+        if path not in SCHEMA:
+            raise KeyError(path)
+        spec: Any = self
+        for part in path.split(".") if path else []:
+            spec = None if spec is None else getattr(spec, part)
+        out: dict[str, Any] = {"_present": self.has(path)}
+        for key, (_, _, default) in SCHEMA[path].items():
+            out[key] = copy.deepcopy(default) if spec is None else getattr(spec, key)
+        if path == "" and section(self.raw, "") is not None:
+            out["name"] = self.raw.get("name")
+        return out
+
+    def has(self, path: str) -> bool:
+        """Whether the table ``path`` was given (compatibility; test the attribute for None).
+
+        ``case.has("plant.dead_zone")`` is ``case.plant.dead_zone is not None``.
+        """
+        if path not in SCHEMA:
+            raise KeyError(path)
+        return section(self.raw, path) is not None
+
+    # ---------------------------------------------------------------- derived models
+    @property
+    def system(self) -> SecondOrderSystem:
+        """The nominal plant ``M, C, K, B`` (or, without them, the measured model's equivalent)."""
+        from receptance.models.system import SecondOrderSystem
+
+        p = self.plant
+        if p.M is None:
+            try:
+                return self.measured_model.to_system()
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf: {exc}") from None
+        try:
+            return SecondOrderSystem(p.M, p.C, p.K, p.B)
+        except ReceptanceError as exc:
+            raise CaseFileError(f"[plant]: {exc}") from None
+
+    @property
+    def frf_path(self) -> Path | None:
+        """Path of the measured FRFs (relative paths are read from the case file's folder)."""
+        f = self.plant.frf
+        if f is None:
+            return None
+        path = Path(f)
+        if not path.is_absolute() and Path(self.source).is_file():
+            path = Path(self.source).parent / path
+        return path
+
+    @property
+    def measured_model(self) -> Any:
+        """The modal model identified from ``plant.frf`` (cached), or None without one."""
+        if self.frf_path is None:
+            return None
+        cached = self._cache.get("fit")
+        if cached is None:
+            from receptance.models.frf.identify import identify, read_frf
+
+            p = self.plant
+            try:
+                data = read_frf(self.frf_path, B=p.B) if p.B is not None else read_frf(
+                    self.frf_path
+                )
+                cached = identify(data, n_modes=p.frf_n_modes, symmetric=p.frf_symmetric)
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf ({self.frf_path}): {exc}") from None
+            self._cache["fit"] = cached
+        return cached.model
+
+    def with_changes(self, changes: dict[str, Any]) -> Case:
+        """This case with dotted keys changed (``None`` removes a key or a whole table).
+
+        Parameters
+        ----------
+        changes : dict
+            ``{"plant.delay": 0.0, "compensation.kind": "none", "plant.dead_zone": None}``;
+            numpy values are converted to plain TOML values.
+
+        Returns
+        -------
+        Case
+            Validated like a case file; same name and source (relative FRF paths still work).
+
+        Raises
+        ------
+        CaseFileError
+            A change makes the case invalid.
+        """
+        if not changes:
+            return self
+        raw = copy.deepcopy(self.raw)
+        for key, value in changes.items():
+            parts = key.split(".")
+            node = raw
+            for part in parts[:-1]:
+                nxt = node.setdefault(part, {})
+                if not isinstance(nxt, dict):
+                    raise CaseFileError(f"change {key!r}: '{part}' is a value, not a table")
+                node = nxt
+            if value is None:
+                node.pop(parts[-1], None)
+            else:
+                node[parts[-1]] = plain(value)
+        touches_frf = any(k.startswith(("plant.frf", "plant.B")) for k in changes)
+        return Case.from_raw(
+            raw,
+            self.source,
+            name=self.name,
+            description=self.description,
+            cache={} if touches_frf else self._cache,
+        )
+
+    @property
+    def controller_model(self) -> SecondOrderSystem:
+        """The nominal model the runtime blocks (predictor, UIO) use.
+
+        The measured model's equivalent ``M, C, K`` when ``plant.frf`` is given (so the whole
+        controller comes from measured data), else the plant.
+        """
+        model = self.measured_model
+        if model is None:
+            return self.system
+        cached = self._cache.get("controller_model")
+        if cached is None:
+            try:
+                cached = model.to_system()
+            except ReceptanceError as exc:
+                raise CaseFileError(f"plant.frf: {exc}") from None
+            self._cache["controller_model"] = cached
+        return cached
+
+    @property
+    def design_model(self) -> Any:
+        """What the gains and predictor are designed from: the measured model, else the plant."""
+        model = self.measured_model
+        return self.system if model is None else model
+
+    @property
+    def n(self) -> int:
+        """Degrees of freedom."""
+        return int(self.system.n)
+
+    @property
+    def m(self) -> int:
+        """Inputs."""
+        return int(self.system.m)
+
+    @property
+    def dof_units(self) -> list[str]:
+        """Unit of each displacement (default ``m``)."""
+        given = self.plant.dof_units
+        return list(given) if given is not None else ["m"] * self.n
+
+    @property
+    def input_units(self) -> list[str]:
+        """Unit of each input (default ``N``)."""
+        given = self.plant.input_units
+        return list(given) if given is not None else ["N"] * self.m
+
+    @property
+    def delay(self) -> float:
+        """Input delay ``tau`` [s] (``plant.delay``)."""
+        return float(self.plant.delay)
+
+
+def _need_len(key: str, val: np.ndarray | None, length: int, what: str) -> None:
+    if val is not None and np.asarray(val).shape != (length,):
+        raise CaseFileError(
+            f"key '{key}': expected {length} values (one per {what}), "
+            f"got {np.asarray(val).size}"
+        )
+
+
+def _check_consistency(case: Case) -> None:
+    """Cross-key checks: vector lengths against n and m, required combinations."""
+    p = case.plant
+    missing = [k for k in ("M", "C", "K", "B") if getattr(p, k) is None]
+    if p.frf is None and missing:
+        raise CaseFileError(
+            f"missing key 'plant.{missing[0]}' (a matrix); give M, C, K, B or plant.frf"
+        )
+    mck = [k for k in missing if k != "B"]
+    if p.frf is not None and 0 < len(mck) < 3:
+        raise CaseFileError(
+            "with plant.frf give all of M, C, K (the true plant) or none of them; "
+            f"missing {', '.join('plant.' + k for k in mck)}"
+        )
+    if p.frf is not None and (case.frf_path is None or not case.frf_path.is_file()):
+        raise CaseFileError(f"key 'plant.frf': no file {case.frf_path}")
+    sys_ = case.system  # validates M, C, K, B together
+    n, m = sys_.n, sys_.m
+    if case.delay < 0:
+        raise CaseFileError(f"key 'plant.delay': must be >= 0, got {case.delay}")
+    for key, units, length, what in (
+        ("dof_units", p.dof_units, n, "degree of freedom"),
+        ("input_units", p.input_units, m, "input"),
+    ):
+        if units is not None and len(units) != length:
+            raise CaseFileError(
+                f"key 'plant.{key}': expected {length} strings (one per {what}), got {len(units)}"
+            )
+    dz = p.dead_zone
+    if dz is not None:
+        for key, value in (("right", dz.right), ("left", dz.left)):
+            _need_len(f"plant.dead_zone.{key}", value, m, "input")
+            if np.any(value < 0):
+                raise CaseFileError(
+                    f"key 'plant.dead_zone.{key}': break points are magnitudes >= 0 "
+                    "(the dead band is -left <= u <= right)"
+                )
+    d = case.design
+    if d.method == "partial":
+        if d.move is None or d.to is None:
+            raise CaseFileError(
+                "design.method = 'partial' needs keys 'design.move' and 'design.to'"
+            )
+        if d.move.size != d.to.size:
+            raise CaseFileError(
+                f"keys 'design.move' and 'design.to' must have the same length, got "
+                f"{d.move.size} and {d.to.size}"
+            )
+        if d.alpha is not None and d.alpha.shape != (d.to.size, m):
+            raise CaseFileError(
+                f"key 'design.alpha': expected {d.to.size} vectors of length m={m}, "
+                f"got shape {d.alpha.shape}"
+            )
+    elif d.method == "full":
+        if d.poles is None:
+            raise CaseFileError("design.method = 'full' needs key 'design.poles'")
+    elif d.method == "given":
+        for key, gain in (("F", d.F), ("G", d.G)):
+            if gain is None:
+                raise CaseFileError(f"design.method = 'given' needs key 'design.{key}'")
+            if gain.shape != (m, n):
+                raise CaseFileError(
+                    f"key 'design.{key}': expected shape ({m}, {n}), got {gain.shape}"
+                )
+    if d.domain == "sampled" and (d.Ts is None or d.Ts <= 0):
+        raise CaseFileError("design.domain = 'sampled' needs a positive 'design.Ts'")
+    pr = case.predictor
+    if pr.kind == "continuous":
+        for key in ("tau_f", "resonances"):
+            if getattr(pr, key) is None:
+                raise CaseFileError(f"predictor.kind = 'continuous' needs key 'predictor.{key}'")
+    if pr.kind == "discrete":
+        for key in ("a", "Ts"):
+            if getattr(pr, key) is None:
+                raise CaseFileError(f"predictor.kind = 'discrete' needs key 'predictor.{key}'")
+    c = case.compensation
+    if c.kind in ("uio", "reference15"):
+        for key in ("Ts", "gain_right", "gain_left"):
+            if getattr(c, key) is None:
+                raise CaseFileError(
+                    f"compensation.kind = '{c.kind}' needs key 'compensation.{key}'"
+                )
+    if c.kind == "inverse" and dz is None and c.initial_right is None:
+        raise CaseFileError(
+            "compensation.kind = 'inverse' needs 'compensation.initial_right'/'initial_left' "
+            "(the fixed break points to invert)"
+        )
+    for key in ("gain_right", "gain_left", "initial_right", "initial_left"):
+        _need_len(f"compensation.{key}", getattr(c, key), m, "input")
+    s = case.simulation
+    _need_len("simulation.x0", s.x0, n, "degree of freedom")
+    _need_len("simulation.xdot0", s.xdot0, n, "degree of freedom")
+    for key, value in (("t_final", s.t_final), ("step", s.step)):
+        if value <= 0:
+            raise CaseFileError(f"key 'simulation.{key}': must be > 0, got {value}")
+
+
+def spec_fields(path: str) -> list[str]:
+    """Field names of the spec of table ``path`` (its keys, then its sub-tables)."""
+    return [f.name for f in fields(SPECS[path])]
