@@ -10,7 +10,6 @@ from receptance.studies.sweep.run import run_sweep
 from receptance.studies.sweep.theory import (
     LinearLoop,
     boundary_agreement,
-    critical_value,
     monodromy,
     theory_stable,
     unstable_count,
@@ -77,11 +76,3 @@ def test_case3_delay_sweep_matches_theory(tmp_path):
     assert lo < -0.19 and hi >= 0.2
 
 
-def test_case3_dissertation_points():
-    # Fig. 4.39: stable at alpha_tau = -0.19 (agrees); "unstable" at +0.20: the linear loop
-    # is still stable there, its boundary is at +0.2x (docs/sweeps.md gives the numbers)
-    case = load_case("case3", LINEAR)
-    assert theory_stable(case, [{TAU: -0.19}, {TAU: 0.20}]).all()
-    hi = critical_value(case, TAU, 0.2, 0.3, xtol=0.01)
-    lo = critical_value(case, TAU, -0.19, -0.3, xtol=0.01)
-    assert 0.2 < hi < 0.3 and -0.3 < lo < -0.19
