@@ -31,21 +31,21 @@ def analyze_case(case: Case, loop: str = "delay-free", input_index: int = 0) -> 
     """
     if loop not in LOOP_KINDS:
         raise CaseFileError(f"loop must be one of {', '.join(LOOP_KINDS)}, got {loop!r}")
-    if not case.has("plant.dead_zone"):
+    dz = case.plant.dead_zone
+    if dz is None:
         raise CaseFileError("the case has no [plant.dead_zone]: there is no dead zone to analyse")
-    dz = case["plant.dead_zone"]
     design = design_gains(case)
     kwargs: dict[str, Any] = {}
     if loop == "predictor":
-        if case["predictor"]["kind"] != "discrete":
+        if case.predictor.kind != "discrete":
             raise CaseFileError(
                 "--loop predictor analyses the discrete FSP loop; this case's predictor is "
-                f"{case['predictor']['kind']!r}: use --loop delay-free or delayed"
+                f"{case.predictor.kind!r}: use --loop delay-free or delayed"
             )
         filt = design_filter(case)
-        kwargs.update(Ts=float(case["predictor"]["Ts"]), filter=filt)
+        kwargs.update(Ts=float(case.predictor.Ts), filter=filt)
     elif loop == "sampled":
-        Ts = case["design"]["Ts"] or case["compensation"]["Ts"] or case["predictor"]["Ts"]
+        Ts = case.design.Ts or case.compensation.Ts or case.predictor.Ts
         if Ts is None:
             raise CaseFileError("--loop sampled needs a sample time (design.Ts or compensation.Ts)")
         kwargs.update(Ts=float(Ts))
@@ -53,8 +53,8 @@ def analyze_case(case: Case, loop: str = "delay-free", input_index: int = 0) -> 
         case.system,
         design.F,
         design.G,
-        dz["right"],
-        dz["left"],
+        dz.right,
+        dz.left,
         delay=case.delay,
         loop=loop,
         input_index=input_index,

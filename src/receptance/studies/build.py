@@ -54,11 +54,10 @@ BATCH_KEYS = (
 
 def controller_period(case: Case) -> float:
     """Feedback sample period ``Ts``: compensation, predictor or design ``Ts``, else ``h``."""
-    for path in ("compensation", "predictor", "design"):
-        Ts = case[path].get("Ts")
+    for Ts in (case.compensation.Ts, case.predictor.Ts, case.design.Ts):
         if Ts is not None:
             return float(Ts)
-    return float(case["simulation"]["step"])
+    return float(case.simulation.step)
 
 
 def build_predictor(case: Case, *, h: float | None = None) -> Any:
@@ -70,46 +69,47 @@ def build_predictor(case: Case, *, h: float | None = None) -> Any:
     h : float, optional
         Base step for the continuous FSP (default ``simulation.step``).
     """
-    p = case["predictor"]
-    kind = p["kind"]
+    p = case.predictor
+    kind = p.kind
     system = case.controller_model
     if kind == "none" or case.delay == 0:
         return None
-    h = float(case["simulation"]["step"]) if h is None else float(h)
+    h = float(case.simulation.step) if h is None else float(h)
     filt = design_filter(case)
     if kind == "continuous":
         # phi is discretised with a first-order hold: with the default zero-order hold the
         # cancellation 1 - phi e^{-s tau} = 0 at the undamped resonance is only O(h) exact,
         # which leaves a persistent oscillation of amplitude ~h (0.01 in Test case I at
         # h = 0.01 s; 5e-5 with the first-order hold).
-        return pr.ContinuousFSP(system, case.delay, filt, p["delta"], h, hold="foh")
+        return pr.ContinuousFSP(system, case.delay, filt, p.delta, h, hold="foh")
     if kind == "discrete":
-        return pr.DiscreteFSP(system, case.delay, filt, float(p["Ts"]))
+        return pr.DiscreteFSP(system, case.delay, filt, float(p.Ts))
     raise CaseFileError(f"unknown predictor kind {kind!r}")  # pragma: no cover
 
 
 def build_estimator(case: Case, Ts: float, *, initial: dict[str, Any] | None = None) -> Any:
     """The break-point estimator of ``[compensation]`` (``None`` for kind ``"none"``)."""
-    c = case["compensation"]
-    kind = c["kind"]
+    c = case.compensation
+    kind = c.kind
     m = case.m
     initial = initial or {}
-    r0 = initial.get("right", c["initial_right"])
-    l0 = initial.get("left", c["initial_left"])
+    r0 = initial.get("right", c.initial_right)
+    l0 = initial.get("left", c.initial_left)
     if kind == "none":
         return None
     if kind == "inverse":
-        if r0 is None and case.has("plant.dead_zone"):
-            r0, l0 = case["plant.dead_zone"]["right"], case["plant.dead_zone"]["left"]
+        dz = case.plant.dead_zone
+        if r0 is None and dz is not None:
+            r0, l0 = dz.right, dz.left
         return FixedBreakPoints(r0, l0)
     r0 = np.zeros(m) if r0 is None else r0
     l0 = np.zeros(m) if l0 is None else l0
     if kind == "uio":
         return UIOEstimator.from_system(
-            case.controller_model, case.delay, Ts, c["gain_right"], c["gain_left"], r0, l0
+            case.controller_model, case.delay, Ts, c.gain_right, c.gain_left, r0, l0
         )
     if kind == "reference15":
-        return Reference15Estimator(Ts, c["gain_right"], c["gain_left"], r0, l0)
+        return Reference15Estimator(Ts, c.gain_right, c.gain_left, r0, l0)
     raise CaseFileError(f"unknown compensation kind {kind!r}")  # pragma: no cover
 
 
@@ -142,12 +142,10 @@ def build_controller(
     Ts = controller_period(case)
     predictor = build_predictor(case, h=h)
     estimator = build_estimator(case, Ts, initial=initial)
-    c = case["compensation"]
+    c = case.compensation
     inverse = "none" if estimator is None else "smooth"
-    excitation = None
-    if case.has("compensation.excitation"):
-        e = case["compensation.excitation"]
-        excitation = SquareWave(e["amplitude"], e["frequency"], e["duration"])
+    e = c.excitation
+    excitation = None if e is None else SquareWave(e.amplitude, e.frequency, e.duration)
     return Controller(
         design.F,
         design.G,
@@ -155,7 +153,7 @@ def build_controller(
         predictor=predictor,
         estimator=estimator,
         inverse=inverse,
-        beta=c["beta"],
+        beta=c.beta,
         excitation=excitation,
         compiled=compiled,
     )
@@ -172,13 +170,15 @@ def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlan
         ``simulation.model_error.alpha_*`` ((batch,)).
     """
     o = overrides or {}
-    me = case["simulation.model_error"]
-    dz = case["plant.dead_zone"] if case.has("plant.dead_zone") else None
-    right = o.get("plant.dead_zone.right", None if dz is None else dz["right"])
-    left = o.get("plant.dead_zone.left", None if dz is None else dz["left"])
+    me = case.simulation.model_error
+    dz = case.plant.dead_zone
+    right = o.get("plant.dead_zone.right", None if dz is None else dz.right)
+    left = o.get("plant.dead_zone.left", None if dz is None else dz.left)
     alphas = {
-        k: o.get(f"simulation.model_error.{k}", me[k])
-        for k in ("alpha_M", "alpha_C", "alpha_K", "alpha_tau")
+        "alpha_M": o.get("simulation.model_error.alpha_M", me.alpha_M),
+        "alpha_C": o.get("simulation.model_error.alpha_C", me.alpha_C),
+        "alpha_K": o.get("simulation.model_error.alpha_K", me.alpha_K),
+        "alpha_tau": o.get("simulation.model_error.alpha_tau", me.alpha_tau),
     }
     return TruePlant(case.system, case.delay, right, left, **alphas)
 
@@ -239,8 +239,8 @@ def simulate_case(
         ``result.metrics()`` is JSON-ready.
     """
     o, batch = _overrides(case, batch_overrides)
-    s = case["simulation"]
-    h = float(s["step"])
+    s = case.simulation
+    h = float(s.step)
     initial = {}
     if "compensation.initial_right" in o:
         initial["right"] = o["compensation.initial_right"]
@@ -250,17 +250,17 @@ def simulate_case(
     plant = build_plant(case, o)
     steps_of(controller.Ts, h, "the controller sample time Ts")
     n = case.n
-    x0 = o.get("simulation.x0", s["x0"] if s["x0"] is not None else np.zeros(n))
-    xdot0 = o.get("simulation.xdot0", s["xdot0"] if s["xdot0"] is not None else np.zeros(n))
+    x0 = o.get("simulation.x0", s.x0 if s.x0 is not None else np.zeros(n))
+    xdot0 = o.get("simulation.xdot0", s.xdot0 if s.xdot0 is not None else np.zeros(n))
     noise = None
-    if case.has("simulation.noise"):
-        nz = case["simulation.noise"]
-        seed = o.get("simulation.noise.seed", nz["seed"])
-        noise = NoiseSpec(nz["power"], nz["sample_time"], np.asarray(seed).astype(np.int64))
+    nz = s.noise
+    if nz is not None:
+        seed = o.get("simulation.noise.seed", nz.seed)
+        noise = NoiseSpec(nz.power, nz.sample_time, np.asarray(seed).astype(np.int64))
     return simulate(
         plant,
         controller,
-        t_final=float(s["t_final"] if t_final is None else t_final),
+        t_final=float(s.t_final if t_final is None else t_final),
         h=h,
         x0=x0,
         xdot0=xdot0,

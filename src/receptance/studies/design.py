@@ -43,41 +43,41 @@ def design_gains(case: Case, system: SecondOrderSystem | None = None) -> Design:
         Receptance model to design from (default: the case's nominal plant).
     """
     sys_ = case.design_model if system is None else system
-    d = case["design"]
-    delay = case.delay if d["delay_aware"] else 0.0
-    method = d["method"]
+    d = case.design
+    delay = case.delay if d.delay_aware else 0.0
+    method = d.method
     if method == "given":
-        F = np.asarray(d["F"], dtype=float)
-        G = np.asarray(d["G"], dtype=float)
+        F = np.array(d.F, dtype=float)
+        G = np.array(d.G, dtype=float)
         return Design(
             F=F,
             G=G,
             method="given",
-            domain=d["domain"],
+            domain=d.domain,
             targets=np.zeros(0, dtype=complex),
             moved=np.zeros(0, dtype=complex),
             kept=np.zeros(0, dtype=complex),
             delay=0.0,
-            Ts=d["Ts"] if d["domain"] == "sampled" else None,
+            Ts=d.Ts if d.domain == "sampled" else None,
         )
     if method == "full":
-        if d["domain"] == "sampled":
+        if d.domain == "sampled":
             raise CaseFileError(
                 "design.method = 'full' is continuous-time only; use domain = 'continuous' "
                 "or a partial sampled design"
             )
-        return full_assignment(sys_, d["poles"], alpha=d["alpha"], delay=delay)
-    move = d["move"]
+        return full_assignment(sys_, d.poles, alpha=d.alpha, delay=delay)
+    move = d.move
     if case.measured_model is not None and system is None:
         move = _snap_to_poles(move, sys_.eig().values)
     return partial_assignment(
         sys_,
         move,
-        d["to"],
-        alpha=d["alpha"],
+        d.to,
+        alpha=d.alpha,
         delay=delay,
-        domain=d["domain"],
-        Ts=d["Ts"],
+        domain=d.domain,
+        Ts=d.Ts,
     )
 
 
@@ -101,14 +101,14 @@ def design_filter(case: Case, system: Any = None) -> Any:
     The discrete filter cancels every plant pole with ``Re >= 0`` (mapped to ``exp(lambda Ts)``).
     """
 
-    p = case["predictor"]
+    p = case.predictor
     model = case.design_model if system is None else system
-    if p["kind"] == "continuous":
-        return pr.design_continuous_filter(case.delay, p["tau_f"], p["resonances"])
-    if p["kind"] == "discrete":
-        Ts = float(p["Ts"])
+    if p.kind == "continuous":
+        return pr.design_continuous_filter(case.delay, p.tau_f, p.resonances)
+    if p.kind == "discrete":
+        Ts = float(p.Ts)
         steps = pr.delay_steps(case.delay, Ts, "plant.delay", "predictor.Ts")
-        return pr.design_discrete_filter(pr.poles_to_cancel(model, Ts), steps, p["a"], Ts=Ts)
+        return pr.design_discrete_filter(pr.poles_to_cancel(model, Ts), steps, p.a, Ts=Ts)
     return None
 
 

@@ -107,7 +107,7 @@ def compare_printed(case: Case | str | Path, studies: dict[str, StudyResult] | N
                          source="design_filter"))
         rows.append(_row("phi(s) denominator (0.5 s + 1)^3, expanded",
                          ["0.125", "0.75", "1.5", "1"], filt.den, source="design_filter"))
-        zoh = case.system.zoh(float(case["compensation"]["Ts"]))
+        zoh = case.system.zoh(float(case.compensation.Ts))
         ad = ["0.9858", "0.0092", "0.0949", "0.0050", "0.0092", "0.9858", "0.0050", "0.0949",
               "-0.2746", "0.1748", "0.8960", "0.0990", "0.1748", "-0.2746", "0.0990", "0.8960"]
         rows.append(_row("Ad (Ts = 0.1 s, 16 entries by rows)", ad, zoh.Ad,

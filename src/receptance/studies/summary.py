@@ -26,14 +26,14 @@ __all__ = [
 # ----------------------------------------------------------------- case summary
 def _observer(case: Case) -> dict[str, Any] | None:
 
-    c = case["compensation"]
-    if c["kind"] == "none":
+    c = case.compensation
+    if c.kind == "none":
         return None
     Ts = controller_period(case)
-    out: dict[str, Any] = {"kind": c["kind"], "Ts": Ts, "beta": c["beta"],
-                           "gain_right": c["gain_right"], "gain_left": c["gain_left"],
-                           "initial_right": c["initial_right"], "initial_left": c["initial_left"]}
-    if c["kind"] == "uio":
+    out: dict[str, Any] = {"kind": c.kind, "Ts": Ts, "beta": c.beta,
+                           "gain_right": c.gain_right, "gain_left": c.gain_left,
+                           "initial_right": c.initial_right, "initial_left": c.initial_left}
+    if c.kind == "uio":
         d = case.delay / Ts
         zoh = case.system.zoh(Ts)
         whole = abs(d - round(d)) <= 1e-9 * max(1.0, d)
@@ -44,17 +44,17 @@ def _observer(case: Case) -> dict[str, Any] | None:
 
 def _appendix_c(case: Case) -> list[Any]:
 
-    c = case["compensation"]
-    if c["kind"] not in ("uio", "reference15") or c["gain_right"] is None:
+    c = case.compensation
+    if c.kind not in ("uio", "reference15") or c.gain_right is None:
         return []
     Ts = controller_period(case)
-    d = case.delay / Ts if c["kind"] == "uio" else 0.0
+    d = case.delay / Ts if c.kind == "uio" else 0.0
     if abs(d - round(d)) > 1e-9 * max(1.0, d):
         return []  # the observer cannot be built (the studies report why)
     d = int(round(d))
     reports = []
-    for side in ("right", "left"):
-        for i, g in enumerate(np.atleast_1d(c[f"gain_{side}"])):
+    for side, gains in (("right", c.gain_right), ("left", c.gain_left)):
+        for i, g in enumerate(np.atleast_1d(gains)):
             rep = small_gain_check(float(g), Ts, d)
             import dataclasses
 
@@ -82,18 +82,17 @@ def case_summary(case: Case | str | Path) -> dict[str, Any]:
     """
 
     case = as_case(case)
-    p = case["plant"]
     sys_ = case.system
     dz = None
-    if case.has("plant.dead_zone"):
-        dz = {"right": case["plant.dead_zone"]["right"], "left": case["plant.dead_zone"]["left"]}
+    if case.plant.dead_zone is not None:
+        dz = {"right": case.plant.dead_zone.right, "left": case.plant.dead_zone.left}
     cd = design_case(case)
     out: dict[str, Any] = {
         "name": case.name,
         "description": case.description,
         "source": str(case.source),
         "model": {"M": sys_.M, "C": sys_.C, "K": sys_.K, "B": sys_.B, "delay": case.delay,
-                  "units": p["units"], "dead_zone": dz},
+                  "units": case.plant.units, "dead_zone": dz},
         "design": cd.to_dict(),
         "observer": _observer(case),
         "appendix_c": [r.to_dict() for r in _appendix_c(case)],

@@ -63,7 +63,7 @@ def case_units(case: Case) -> Any:
         if case.name == "case4":
             return Units(dof=["in"] + ["rad"] * (n - 1), control="pdl")
         return Units(dof=["m"] * n, control="N")
-    units = str(case["plant"]["units"])
+    units = str(case.plant.units)
     if units.strip().upper() == "SI":
         return Units(dof=["m"] * n, control="N")
     return Units(dof=[""] * n, control="", note=units)

@@ -145,7 +145,7 @@ def _replicate(case: Case, overrides: dict[str, np.ndarray], batch: int) -> dict
     if overrides:
         return overrides
     key = "simulation.model_error.alpha_M"
-    return {key: np.full(batch, case["simulation.model_error"]["alpha_M"])}
+    return {key: np.full(batch, case.simulation.model_error.alpha_M)}
 
 
 class SimulationEvaluator:
@@ -183,7 +183,7 @@ class SimulationEvaluator:
         out = run_metrics(res.t, res.x, res.xdot, res.u_hat, res.diverged, res.diverged_at,
                           growth_tol=self.growth_tol)
         m = case.m
-        if case["compensation"]["kind"] == "none" or res.t.size == 0:
+        if case.compensation.kind == "none" or res.t.size == 0:
             er = el = np.full((batch, m), np.nan)
         else:
             er, el = res.estimate_errors()

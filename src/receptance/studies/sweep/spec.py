@@ -377,7 +377,7 @@ def make_scenarios(
             index += 1
     assert index == total
     noise_seeds = None
-    if case.has("simulation.noise") and "simulation.noise.seed" not in keys:
+    if case.simulation.noise is not None and "simulation.noise.seed" not in keys:
         noise_seeds = [scenario_seed(seed, i) for i in range(total)]
     return Scenarios(
         keys=keys,

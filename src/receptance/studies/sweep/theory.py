@@ -27,6 +27,7 @@ and no predictor are supported.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -115,44 +116,46 @@ class LinearLoop:
             ``{"simulation.model_error.alpha_K": 0.1, ...}``.
         """
         o = dict(overrides or {})
-        bad = [k for k in o if not k.startswith("simulation.model_error.")]
+        alphas = ("alpha_M", "alpha_C", "alpha_K", "alpha_tau")
+        bad = [k for k in o if k not in {f"simulation.model_error.{a}" for a in alphas}]
         if bad:
             raise CaseFileError(
                 f"the linear-loop theory takes only simulation.model_error.* per scenario, "
                 f"got {', '.join(bad)}"
             )
-        me = dict(case["simulation.model_error"])
-        for k, v in o.items():
-            me[k.rsplit(".", 1)[1]] = float(v)
-        h = float(case["simulation"]["step"])
+        me = dataclasses.replace(
+            case.simulation.model_error,
+            **{k.rsplit(".", 1)[1]: float(v) for k, v in o.items()},
+        )
+        h = float(case.simulation.step)
         Ts = controller_period(case)
         N = _whole(Ts, h, "the controller period Ts")
         design = design_gains(case)
         K = np.hstack([design.G, design.F])
         true = case.system.with_changes(
-            alpha_M=me["alpha_M"], alpha_C=me["alpha_C"], alpha_K=me["alpha_K"]
+            alpha_M=me.alpha_M, alpha_C=me.alpha_C, alpha_K=me.alpha_K
         )
         zp = true.zoh(h)
         tau = case.delay
-        D = int(np.rint(tau * (1.0 + me["alpha_tau"]) / h))
-        p = case["predictor"]
-        kind = p["kind"] if tau > 0 else "none"
+        D = int(np.rint(tau * (1.0 + me.alpha_tau) / h))
+        p = case.predictor
+        kind = p.kind if tau > 0 else "none"
         loop = cls(K=K, Ap=np.array(zp.Ad), Bp=np.array(zp.Bd), N=N, D=D, kind=kind, h=h, Ts=Ts)
         if kind == "continuous":
-            filt = pr.design_continuous_filter(tau, p["tau_f"], p["resonances"])
-            model = case.system.with_changes(delta=p["delta"]) if p["delta"] else case.system
+            filt = pr.design_continuous_filter(tau, p.tau_f, p.resonances)
+            model = case.system.with_changes(delta=p.delta) if p.delta else case.system
             zm = model.zoh(h)
             loop.Am, loop.Bm = np.array(zm.Ad), np.array(zm.Bd)
             loop.dn = _whole(tau, h, "plant.delay")
             loop.filt = discretize(*filt.ss(), h, "foh")
         elif kind == "discrete":
-            Tp = float(p["Ts"])
+            Tp = float(p.Ts)
             if abs(Tp - Ts) > 1e-12 * Ts:
                 raise DesignError(
                     f"the discrete FSP runs at {Tp:g} s but the controller at {Ts:g} s"
                 )
             l = pr.delay_steps(tau, Tp, "plant.delay", "predictor.Ts")
-            dfilt = pr.design_discrete_filter(pr.poles_to_cancel(case.system, Tp), l, p["a"],
+            dfilt = pr.design_discrete_filter(pr.poles_to_cancel(case.system, Tp), l, p.a,
                                               Ts=Tp)
             loop.pred = pr.DiscreteFSP(case.system, tau, dfilt, Tp).state_space()
         return loop
