@@ -1,10 +1,14 @@
-"""Case files: built-ins, overrides, validation errors naming the key."""
+"""Case files: built-ins, overrides, validation errors naming the key, the typed case."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 from receptance import CaseFileError
 from receptance.studies.cases import (
+    SCHEMA,
+    DeadZoneSpec,
     apply_override,
     builtin_names,
     builtin_text,
@@ -38,19 +42,19 @@ def test_builtins_load_and_design():
 
 def test_builtin_values_follow_errata():
     c3 = load_case("case3")
-    assert c3["plant"]["M"][0, 0] == pytest.approx(0.00474)  # E38
+    assert c3.plant.M[0, 0] == pytest.approx(0.00474)  # E38
     c4 = load_case("case4")
-    assert c4["compensation"]["initial_right"][0] == 0.0  # E45
-    assert c4["predictor"]["a"] == pytest.approx(np.exp(-0.5), rel=1e-12)  # E41
+    assert c4.compensation.initial_right[0] == 0.0  # E45
+    assert c4.predictor.a == pytest.approx(np.exp(-0.5), rel=1e-12)  # E41
     c1 = load_case("case1")
-    assert c1["plant.dead_zone"]["left"][0] == pytest.approx(0.75)  # E3, magnitude
+    assert c1.plant.dead_zone.left[0] == pytest.approx(0.75)  # E3, magnitude
 
 
 def test_overrides_apply_before_validation():
     case = load_case("case1", ["plant.delay=2.5", 'design.to=["-2+1j"]', "design.delay_aware=true"])
     assert case.delay == 2.5
-    np.testing.assert_allclose(case["design"]["to"], [-2 + 1j])
-    assert case["design"]["delay_aware"] is True
+    np.testing.assert_allclose(case.design.to, [-2 + 1j])
+    assert case.design.delay_aware is True
     raw = {"a": {"b": 1}}
     apply_override(raw, "a.c.d=word")
     assert raw["a"]["c"]["d"] == "word"
@@ -58,8 +62,12 @@ def test_overrides_apply_before_validation():
 
 def test_minimal_case_and_defaults():
     case = parse_case(MINIMAL)
-    assert case.delay == 0.0 and case["predictor"]["kind"] == "none"
-    assert not case.has("plant.dead_zone")
+    assert case.delay == 0.0 and case.predictor.kind == "none"
+    assert case.plant.dead_zone is None
+    assert case.compensation.excitation is None and case.simulation.noise is None
+    assert dataclasses.astuple(case.simulation.model_error) == (0.0, 0.0, 0.0, 0.0)
+    assert (case.simulation.t_final, case.simulation.step) == (10.0, 0.01)
+    assert case.compensation.beta == 1e6 and case.plant.units == "SI"
     d = design_case(case).design
     assert d.F.shape == (1, 2)
 
@@ -109,3 +117,58 @@ def test_case_from_path(tmp_path):
     p.write_text(MINIMAL.replace('name = "mini"\n', ""))
     case = load_case(p)
     assert case.name == "mine"
+
+
+def test_typed_case_is_frozen_and_its_fields_are_the_schema_keys():
+    case = load_case("case1")
+    assert isinstance(case.plant.dead_zone, DeadZoneSpec)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        case.plant.delay = 1.0
+    with pytest.raises(ValueError):
+        case.plant.dead_zone.right[0] = 9.0  # arrays are read-only
+    # every dotted key of the schema is an attribute path of the typed case
+    case = case.with_changes({"compensation.excitation": {"amplitude": 1.0, "frequency": 2.0},
+                              "simulation.noise": {"power": 1e-9, "sample_time": 0.01}})
+    assert case.compensation.excitation.duration == float("inf")
+    assert case.simulation.noise.seed == 0
+    for path, keys in SCHEMA.items():
+        for key in keys:
+            node = case
+            for part in (f"{path}.{key}" if path else key).split("."):
+                node = getattr(node, part)
+    # and each spec holds exactly its table's keys (plus its sub-tables)
+    for path, spec in (("plant", case.plant), ("plant.dead_zone", case.plant.dead_zone),
+                       ("compensation", case.compensation), ("simulation", case.simulation),
+                       ("simulation.model_error", case.simulation.model_error)):
+        subs = {p.rsplit(".", 1)[1] for p in SCHEMA if p.startswith(path + ".")
+                and p.count(".") == path.count(".") + 1}
+        assert {f.name for f in dataclasses.fields(spec)} == set(SCHEMA[path]) | subs
+
+
+def test_with_changes_revalidates_into_typed_objects():
+    case = load_case("case1")
+    v = case.with_changes({"plant.delay": 0.0, "plant.dead_zone": None,
+                           "compensation.kind": "none",
+                           "simulation.model_error.alpha_K": np.float64(0.1),
+                           "simulation.x0": np.array([0.2, 0.0])})
+    assert v.delay == 0.0 and v.plant.dead_zone is None and v.compensation.kind == "none"
+    assert v.simulation.model_error.alpha_K == 0.1
+    np.testing.assert_array_equal(v.simulation.x0, [0.2, 0.0])
+    assert case.delay == 5.0 and case.plant.dead_zone is not None  # original untouched
+    assert v.name == case.name and v.source == case.source
+    with pytest.raises(CaseFileError, match="'simulation.x0': expected 2 values"):
+        case.with_changes({"simulation.x0": [1.0]})
+    # --set overrides give the same typed case
+    o = load_case("case1", ["plant.delay=0.0", "simulation.model_error.alpha_K=0.1"])
+    assert o.delay == 0.0 and o.simulation.model_error.alpha_K == 0.1
+
+
+def test_string_key_view_matches_attributes():
+    # compatibility view for code not yet reading attributes
+    case = load_case("case1")
+    assert case["plant"]["delay"] == case.plant.delay
+    assert case["plant.dead_zone"]["right"] is case.plant.dead_zone.right
+    assert case.has("plant.dead_zone") and not case.has("simulation.noise")
+    assert case["simulation.noise"]["seed"] == 0 and not case["simulation.noise"]["_present"]
+    with pytest.raises(KeyError):
+        case["plant.mass"]
