@@ -1,6 +1,8 @@
 """Case files: built-ins, overrides, validation errors naming the key, the typed case."""
 
 import dataclasses
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from receptance.studies.cases import (
     load_case,
     parse_case,
 )
+from receptance.studies.cases.model import SPECS, spec_fields
 from receptance.studies.design import design_case
 
 MINIMAL = """
@@ -137,12 +140,18 @@ def test_typed_case_is_frozen_and_its_fields_are_the_schema_keys():
             for part in (f"{path}.{key}" if path else key).split("."):
                 node = getattr(node, part)
     # and each spec holds exactly its table's keys (plus its sub-tables)
-    for path, spec in (("plant", case.plant), ("plant.dead_zone", case.plant.dead_zone),
-                       ("compensation", case.compensation), ("simulation", case.simulation),
-                       ("simulation.model_error", case.simulation.model_error)):
+    assert set(SPECS) == set(SCHEMA) - {""}
+    for path in SPECS:
         subs = {p.rsplit(".", 1)[1] for p in SCHEMA if p.startswith(path + ".")
                 and p.count(".") == path.count(".") + 1}
-        assert {f.name for f in dataclasses.fields(spec)} == set(SCHEMA[path]) | subs
+        assert set(spec_fields(path)) == set(SCHEMA[path]) | subs
+
+
+def test_importing_cases_stays_light():
+    # scipy (via models.system) loads when a case is first validated, not on import
+    code = ("import sys, receptance.studies.cases; "
+            "assert 'scipy' not in sys.modules and 'matplotlib' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_with_changes_revalidates_into_typed_objects():

@@ -69,7 +69,22 @@ def parse_case(text: str, source: str = "<string>", overrides: list[str] | tuple
 
 
 def toml_value(v: Any) -> str:
-    """One value as TOML text (numbers, booleans, strings, lists/arrays)."""
+    """One value as TOML text (numbers, booleans, strings, lists/arrays).
+
+    Parameters
+    ----------
+    v : bool, int, float, str, list, tuple or ndarray
+        numpy scalars and arrays are written as plain TOML values.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    CaseFileError
+        ``v`` has no TOML form.
+    """
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, np.integer)):
@@ -89,7 +104,19 @@ def toml_value(v: Any) -> str:
 
 
 def to_toml(raw: dict[str, Any], prefix: str = "") -> str:
-    """A raw case dict (``Case.raw``) as TOML text that :func:`parse_case` reads back."""
+    """A raw case dict (``Case.raw``) as TOML text that :func:`parse_case` reads back.
+
+    Parameters
+    ----------
+    raw : dict
+        Values, and tables as nested dicts.
+    prefix : str
+        Dotted path of ``raw`` itself (for the table headers of nested tables).
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{k} = {toml_value(v)}" for k, v in raw.items() if not isinstance(v, dict)]
     text = "\n".join(lines) + ("\n" if lines else "")
     for k, v in raw.items():
@@ -103,7 +130,20 @@ def apply_override(raw: dict[str, Any], item: str) -> None:
     """Apply one ``KEY=VALUE`` override (dotted key, TOML value) to a raw case dict.
 
     The value is read as a TOML value (``2.5``, ``[1, 2]``, ``"partial"``,
-    ``true``); anything that is not valid TOML is taken as a string.
+    ``true``); anything that is not valid TOML is taken as a string. The key is checked
+    later, when the case is validated.
+
+    Parameters
+    ----------
+    raw : dict
+        Changed in place.
+    item : str
+        ``"plant.delay=2.5"``.
+
+    Raises
+    ------
+    CaseFileError
+        ``item`` is not ``KEY=VALUE`` with a dotted key, or passes through a value.
     """
     if "=" not in item:
         raise CaseFileError(f"override {item!r} must look like KEY=VALUE, e.g. plant.delay=2.5")
@@ -126,13 +166,34 @@ def apply_override(raw: dict[str, Any], item: str) -> None:
 
 
 def builtin_names() -> list[str]:
-    """Names of the built-in cases."""
+    """Names of the built-in cases.
+
+    Returns
+    -------
+    list of str
+        ``["case1", "case2", "case3", "case4"]``.
+    """
     files = resources.files(_PACKAGE)
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
 def builtin_text(name: str) -> str:
-    """TOML text of a built-in case."""
+    """TOML text of a built-in case.
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`builtin_names`.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    CaseFileError
+        No built-in of that name.
+    """
     if name not in builtin_names():
         raise CaseFileError(
             f"no built-in case {name!r}; built-ins are {', '.join(builtin_names())}, "
@@ -150,6 +211,15 @@ def load_case(spec: str | Path, overrides: list[str] | tuple = ()) -> Case:
         Built-in name or path to a TOML case file.
     overrides : list of str
         ``KEY=VALUE`` items (dotted keys, TOML values), applied before validation.
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    CaseFileError
+        No such built-in or file, or the case is not valid (the message names the key).
     """
     spec_str = str(spec)
     if spec_str in builtin_names():

@@ -387,8 +387,8 @@ class Case:
         out: dict[str, Any] = {"_present": self.has(path)}
         for key, (_, _, default) in SCHEMA[path].items():
             out[key] = copy.deepcopy(default) if spec is None else getattr(spec, key)
-        if path == "" and section(self.raw, "") is not None:
-            out["name"] = self.raw.get("name")
+        if path == "":
+            out["name"] = self.raw.get("name")  # as given (None: the file stem is the name)
         return out
 
     def has(self, path: str) -> bool:
@@ -650,5 +650,15 @@ def _check_consistency(case: Case) -> None:
 
 
 def spec_fields(path: str) -> list[str]:
-    """Field names of the spec of table ``path`` (its keys, then its sub-tables)."""
+    """Field names of the spec of table ``path`` (its keys, then its sub-tables).
+
+    Parameters
+    ----------
+    path : str
+        A table path of :data:`SPECS` (``"plant"``, ``"simulation.noise"``).
+
+    Returns
+    -------
+    list of str
+    """
     return [f.name for f in fields(SPECS[path])]
