@@ -172,6 +172,18 @@ def test_with_changes_revalidates_into_typed_objects():
     assert o.delay == 0.0 and o.simulation.model_error.alpha_K == 0.1
 
 
+def test_value_reads_a_dotted_key_through_the_attributes():
+    case = load_case("case1")
+    assert case.value("plant.delay") == 5.0
+    assert case.value("plant.dead_zone.left") is case.plant.dead_zone.left
+    assert case.value("simulation.model_error.alpha_K") == 0.0
+    assert case.value("simulation.noise.seed") is None  # no [simulation.noise]
+    assert case.value("name") == "case1"
+    for bad in ("plant.mass", "plant", "plant.dead_zone"):
+        with pytest.raises(CaseFileError, match="not a case key"):
+            case.value(bad)
+
+
 def test_string_key_view_matches_attributes():
     # compatibility view for code not yet reading attributes
     case = load_case("case1")

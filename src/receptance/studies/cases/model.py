@@ -371,6 +371,38 @@ class Case:
         _check_consistency(case)
         return case
 
+    def value(self, key: str) -> Any:
+        """The validated value of a dotted case key, read through the typed attributes.
+
+        For code that handles keys a user gave (sweep axes, batch overrides); code that
+        knows its key reads the attribute (``case.simulation.model_error.alpha_K``).
+
+        Parameters
+        ----------
+        key : str
+            A key of :data:`SCHEMA`, e.g. ``"simulation.model_error.alpha_K"``.
+
+        Returns
+        -------
+        Any
+            The value with its default filled in; None when its table (``plant.dead_zone``,
+            ``simulation.noise``, ``compensation.excitation``) is absent.
+
+        Raises
+        ------
+        CaseFileError
+            ``key`` is not a case key.
+        """
+        path, _, leaf = key.rpartition(".")
+        if leaf not in SCHEMA.get(path, {}):
+            raise CaseFileError(f"{key!r} is not a case key (see docs/case-files.md)")
+        node: Any = self
+        for part in key.split(".")[:-1]:
+            node = getattr(node, part)
+            if node is None:
+                return None
+        return getattr(node, leaf) if path else getattr(self, leaf)
+
     # ------------------------------------------------------- compatibility (string keys)
     def __getitem__(self, path: str) -> dict[str, Any]:
         """The table ``path`` as a dict of its keys (compatibility; read the attributes).
