@@ -1,17 +1,28 @@
 """Time series of a closed-loop run and its metrics.
 
 Floor 3. :class:`Result` holds the recorded signals of one or many scenarios (leading
-time axis, then the scenario axis) and computes JSON-ready metrics.
+time axis, then the scenario axis) and computes JSON-ready metrics. It draws itself
+(:meth:`Result.plot`, drawing code in :mod:`receptance.plots.simulation`) and exports a
+data frame (:meth:`Result.to_pandas`); matplotlib and pandas are imported only when
+those methods are called.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 __all__ = ["Result"]
+
+#: Recorded signals with a channel axis, in the column order of :meth:`Result.to_pandas`.
+SIGNAL_NAMES = ("x", "xdot", "v", "u_hat", "u_bar", "x_f", "xdot_f", "right", "left", "omega")
 
 
 def _tolist(a: Any) -> Any:
@@ -104,11 +115,7 @@ class Result:
     def scenario(self, b: int) -> Result:
         """The run of scenario ``b`` as a batch of one."""
         sl = slice(b, b + 1)
-        arrays = {
-            k: getattr(self, k)[:, sl]
-            for k in ("x", "xdot", "v", "u_hat", "u_bar", "x_f", "xdot_f", "right", "left",
-                      "omega")
-        }
+        arrays = {k: getattr(self, k)[:, sl] for k in SIGNAL_NAMES}
         return Result(
             t=self.t,
             true_right=self.true_right[sl],
@@ -246,3 +253,76 @@ class Result:
         out["h"] = np.asarray(self.h)
         out["Ts"] = np.asarray(self.Ts)
         return out
+
+    # ---------------------------------------------------------- draw / export
+    def plot(
+        self,
+        signals: Sequence[str] = ("x", "xdot", "control"),
+        *,
+        scenario: int | Sequence[int] | None = 0,
+        dof_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
+        title: str = "",
+    ) -> Figure:
+        """Draw the run: one panel per signal group, time on a shared axis.
+
+        A thin wrapper of :func:`receptance.plots.simulation.plot_result` (imported here,
+        so that importing this module does not import matplotlib).
+
+        Parameters
+        ----------
+        signals : sequence of str
+            Panels from top to bottom: ``"x"``, ``"xdot"``, ``"control"`` (``v`` and
+            ``u_bar``), ``"u_hat"``, ``"estimates"``, ``"omega"``.
+        scenario : int, sequence of int or None
+            Scenario(s) of the batch to draw (None: all).
+        dof_units, input_units : sequence of str, optional
+            Unit of each displacement and each input (default ``m`` and ``N``).
+        title : str
+            Figure title (default: the case name in ``info``).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Save it with ``fig.savefig(path)``.
+        """
+        from receptance.plots.simulation import plot_result
+
+        return plot_result(self, signals, scenario=scenario, dof_units=dof_units,
+                           input_units=input_units, title=title)
+
+    def to_pandas(self, scenario: int | None = None) -> pd.DataFrame:
+        """The recorded signals as a data frame, one row per recorded instant.
+
+        Columns are ``<signal><channel>`` with 1-based channels, in the order ``x1..xn,
+        xdot1..xdotn, v1..vm, u_hat1.., u_bar1.., x_f1.., xdot_f1.., right1.., left1..,
+        omega1..`` (see the attributes of :class:`Result`). Needs pandas (the ``data``
+        extra).
+
+        Parameters
+        ----------
+        scenario : int, optional
+            One scenario of the batch: the index is ``t`` [s]. Default (None): every
+            scenario, indexed by ``(scenario, t)``, scenario-major.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        if scenario is not None:
+            if not -self.batch <= int(scenario) < self.batch:
+                raise IndexError(f"scenario {scenario} out of range for a batch of {self.batch}")
+            return self.scenario(int(scenario) % self.batch).to_pandas().droplevel("scenario")
+        T, B = self.t.size, self.batch
+        columns: dict[str, np.ndarray] = {}
+        for name in SIGNAL_NAMES:
+            arr = np.asarray(getattr(self, name))  # (T, batch, width)
+            for i in range(arr.shape[2]):
+                # scenario-major rows: all instants of scenario 0, then of scenario 1, ...
+                columns[f"{name}{i + 1}"] = arr[:, :, i].T.reshape(-1)
+        index = pd.MultiIndex.from_arrays(
+            [np.repeat(np.arange(B), T), np.tile(self.t, B)], names=["scenario", "t"]
+        )
+        return pd.DataFrame(columns, index=index)
