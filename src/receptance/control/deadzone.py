@@ -1377,6 +1377,88 @@ class LimitCycleAnalysis:
             }
         return out
 
+    #: Columns of :meth:`to_pandas`, in order.
+    COLUMNS = ("loop", "omega", "amplitude", "describing_function", "crossing_re",
+               "crossing_im", "stable", "locally_stable", "stability_method", "unstable_below",
+               "unstable_above", "bias", "input", "period")
+
+    def plot(
+        self,
+        kind: str = "both",
+        *,
+        ax: Any = None,
+        path: Any = None,
+        amplitude_unit: str = "",
+    ) -> Any:
+        """Draw the analysis: Nyquist curve with ``-1/N(A)``, ``N(A)``, or both.
+
+        The drawing code is :mod:`receptance.plots.deadzone`, imported here so that
+        importing this module does not import matplotlib.
+
+        Parameters
+        ----------
+        kind : {"both", "nyquist", "describing_function"}
+            ``"both"``: the two side by side (Figs. 4.40 and 4.41 B,
+            :func:`~receptance.plots.deadzone.plot_limit_cycles`); ``"describing_function"``
+            needs a single-input :class:`DeadZone`.
+        ax : matplotlib.axes.Axes, optional
+            Draw into these axes (``"nyquist"`` and ``"describing_function"`` only).
+        path : path-like, optional
+            Save the figure as PNG.
+        amplitude_unit : str, optional
+            Unit of ``v`` for the amplitude axis.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Raises
+        ------
+        ValueError
+            An unknown ``kind``, or ``ax`` with ``kind="both"``.
+        """
+        from receptance.plots import deadzone as pdz
+
+        if kind == "nyquist":
+            return pdz.plot_nyquist(self, ax=ax, path=path)
+        if kind == "describing_function":
+            return pdz.plot_describing_function(self, ax=ax, path=path,
+                                                amplitude_unit=amplitude_unit)
+        if kind == "both":
+            if ax is not None:
+                raise ValueError("kind='both' draws a figure of two axes; ax is for one panel")
+            return pdz.plot_limit_cycles(self, path=path, amplitude_unit=amplitude_unit)
+        raise ValueError(
+            f"kind must be 'both', 'nyquist' or 'describing_function', got {kind!r}"
+        )
+
+    def to_pandas(self) -> Any:
+        """The predicted limit cycles as a data frame, one row each (sorted by frequency).
+
+        Columns (:attr:`COLUMNS`): ``loop`` (its name), ``omega`` [rad/s], ``amplitude``
+        (of ``v``), ``describing_function`` (``N(A)``), ``crossing_re``/``crossing_im``
+        (``L(j omega)``), ``stable`` (None: undecided), ``locally_stable``,
+        ``stability_method``, ``unstable_below``/``unstable_above`` (closed-loop poles just
+        below/above ``A``), ``bias``, ``input`` (0-based), ``period`` [s]. No limit cycle:
+        no rows, the same columns. Needs pandas (the ``data`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        rows = [
+            (self.loop.name, float(lc.omega), float(lc.amplitude),
+             float(lc.describing_function), float(lc.crossing.real), float(lc.crossing.imag),
+             lc.stable, bool(lc.locally_stable), lc.stability_method, lc.unstable_poles[0],
+             lc.unstable_poles[1], float(lc.bias), int(lc.input_index), float(lc.period))
+            for lc in self.limit_cycles
+        ]
+        frame = pd.DataFrame(rows, columns=list(self.COLUMNS))
+        return frame.astype({"stable": object, "unstable_below": object,
+                             "unstable_above": object})
+
 
 def _real_axis_crossings(loop: Loop, omega: np.ndarray) -> list[tuple[float, complex]]:
     """All ``omega`` where ``Im L = 0`` with ``Re L < 0`` (sign changes refined by brentq)."""
