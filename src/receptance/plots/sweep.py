@@ -1,7 +1,8 @@
 """Figures of sweeps: stability/performance maps, marginals, Monte-Carlo histograms.
 
 Floor 5. Every function takes a :class:`receptance.studies.sweep.run.SweepResult`, returns a
-matplotlib ``Figure`` and, given ``path``, saves it as PNG. :func:`sweep_figures` draws the
+matplotlib ``Figure`` (built without pyplot: headless, nothing global changes) and, given
+``path``, saves it as PNG. :func:`sweep_figures` draws the
 figures that suit a sweep and returns their paths with the JSON-ready summary (what the
 HTML report embeds).
 """
@@ -11,7 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -100,7 +100,8 @@ def stability_map(
         theory = None if theory is None else np.asarray(theory).T
     xv = np.asarray(result.grid_values[x], dtype=float)
     yv = np.asarray(result.grid_values[y], dtype=float)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig = Figure(figsize=(6.4, 4.8))
+    ax = fig.subplots()
     shown = np.where(stable, val, np.nan)
     mesh = ax.pcolormesh(_edges(xv), _edges(yv), np.ma.masked_invalid(shown), shading="flat")
     fig.colorbar(mesh, ax=ax, label=label(metric))
@@ -125,7 +126,8 @@ def marginal(
     xs = np.asarray(result.column(key), dtype=float)
     ys = np.asarray(result.column(metric), dtype=float)
     stable = np.asarray(result.table.get("stable", np.ones(xs.size, bool)), dtype=bool)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0))
+    ax = fig.subplots()
     ax.plot(xs[stable], ys[stable], "o", ms=3, label="stable")
     if (~stable).any():
         lo = np.nanmin(ys[stable]) if stable.any() and np.isfinite(ys[stable]).any() else 0.0
@@ -149,7 +151,8 @@ def histogram(
     ys = np.asarray(result.column(metric), dtype=float)
     stable = np.asarray(result.table.get("stable", np.ones(ys.size, bool)), dtype=bool)
     vals = ys[stable & np.isfinite(ys)]
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0))
+    ax = fig.subplots()
     if vals.size:
         ax.hist(vals, bins=bins)
     frac = stable.mean() if stable.size else float("nan")
@@ -191,14 +194,14 @@ def sweep_figures(
         safe = metric.replace(".", "_")
         if len(keys) == 2:
             p = outdir / f"map_{safe}.png"
-            plt.close(stability_map(result, metric, path=p))
+            stability_map(result, metric, path=p)
             paths.append(p)
         for key in result.keys:
             p = outdir / f"marginal_{key.rsplit('.', 1)[-1]}_{safe}.png"
-            plt.close(marginal(result, key, metric, path=p))
+            marginal(result, key, metric, path=p)
             paths.append(p)
         if result.samples > 1 or not keys:
             p = outdir / f"hist_{safe}.png"
-            plt.close(histogram(result, metric, path=p))
+            histogram(result, metric, path=p)
             paths.append(p)
     return paths, result.summary()

@@ -374,6 +374,133 @@ class SweepResult:
         out.update({k: v for k, v in self.info.items() if k not in out})
         return _jsonable(out)
 
+    # ------------------------------------------------------------ draw / export
+    def _default_metric(self) -> str:
+        if "iae_x" in self.table:
+            return "iae_x"
+        for k in self.metrics:
+            if k not in ("stable", "bounded", "diverged") and self.table[k].dtype != object:
+                return k
+        return "stable"
+
+    def plot(
+        self,
+        metric: str | None = None,
+        kind: str | None = None,
+        *,
+        key: str | None = None,
+        theory: np.ndarray | None = None,
+        path: str | Path | None = None,
+    ) -> Any:
+        """Draw the sweep: a stability map, a marginal, or a Monte-Carlo histogram.
+
+        The drawing code is :mod:`receptance.plots.sweep`, imported here so that importing
+        this module does not import matplotlib.
+
+        Parameters
+        ----------
+        metric : str, optional
+            Column to draw (default ``"iae_x"``, else the first numeric metric).
+        kind : {"map", "marginal", "histogram"}, optional
+            Default: ``"map"`` for a two-key grid, ``"histogram"`` for a pure Monte-Carlo
+            sweep, ``"marginal"`` otherwise.
+        key : str, optional
+            Swept key on the x axis of a marginal (default: the first swept key).
+        theory : ndarray of bool, optional
+            Predicted stability on the grid, drawn as a dashed boundary on a map.
+        path : str or Path, optional
+            Save the figure as PNG.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Raises
+        ------
+        ValueError
+            An unknown ``kind``, or one this sweep cannot draw (a map needs two grid keys).
+        KeyError
+            An unknown ``metric`` or ``key``.
+        """
+        from receptance.plots import sweep as psw
+
+        metric = metric or self._default_metric()
+        self.column(metric)  # KeyError listing the columns
+        if kind is None:
+            n_grid = len(self.grid_values)
+            kind = "map" if n_grid == 2 else ("histogram" if not n_grid else "marginal")
+        if kind == "map":
+            return psw.stability_map(self, metric, theory=theory, path=path)
+        if kind == "marginal":
+            if not self.keys:
+                raise ValueError("this sweep has no swept key to draw a marginal against")
+            return psw.marginal(self, key or self.keys[0], metric, path=path)
+        if kind == "histogram":
+            return psw.histogram(self, metric, path=path)
+        raise ValueError(f"kind must be 'map', 'marginal' or 'histogram', got {kind!r}")
+
+    def to_pandas(self) -> Any:
+        """The table as a data frame: one row per scenario, indexed by ``scenario`` id.
+
+        The columns are those of the CSV file (``batch``, the swept keys, ``noise_seed``
+        when the case has sensor noise, the metrics), with the dtypes of :attr:`table`.
+        Needs pandas (the ``data`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        frame = pd.DataFrame({k: np.asarray(v) for k, v in self.table.items()})
+        return frame.set_index("scenario")
+
+    def to_xarray(self) -> Any:
+        """The table on the grid: an :class:`xarray.Dataset` with the grid keys as dimensions.
+
+        Dimensions are the grid keys (coordinates: their values, in grid order), then
+        ``"sample"`` (``0 .. samples - 1``) when there are several samples per grid point
+        or no grid at all. Every other column (ids, random keys, metrics) is a data
+        variable over those dimensions. Needs xarray (the ``data`` extra).
+
+        Returns
+        -------
+        xarray.Dataset
+            ``attrs``: ``case``, ``samples``, ``seed``, ``evaluator``.
+
+        Raises
+        ------
+        ValueError
+            The sweep is incomplete (not every scenario of the grid is in the table).
+        """
+        import xarray as xr
+
+        grid = list(self.grid_values)
+        shape = tuple(len(self.grid_values[k]) for k in grid)
+        total = int(np.prod(shape, dtype=int)) * self.samples
+        if len(self) != total:
+            raise ValueError(f"the sweep is incomplete ({len(self)} of {total} scenarios)")
+        with_sample = self.samples > 1 or not grid
+        dims = (*grid, "sample") if with_sample else tuple(grid)
+        full = (*shape, self.samples)
+        coords: dict[str, Any] = {k: np.asarray(self.grid_values[k]) for k in grid}
+        if with_sample:
+            coords["sample"] = np.arange(self.samples)
+        for axis, k in enumerate(grid):
+            # rows are in grid order, the last key fastest; check, not assume
+            got = np.asarray(self.table[k], dtype=float).reshape(full)
+            want = np.expand_dims(coords[k].astype(float),
+                                  [a for a in range(len(full)) if a != axis])
+            if not np.allclose(got, np.broadcast_to(want, full), rtol=1e-12, atol=0.0):
+                raise ValueError(f"the rows of the table are not in grid order of {k!r}")
+        data = {
+            name: (dims, np.asarray(col).reshape(full if with_sample else shape))
+            for name, col in self.table.items() if name not in grid
+        }
+        attrs = {"case": self.case_name, "samples": self.samples}
+        attrs.update({k: self.info[k] for k in ("seed", "evaluator") if k in self.info})
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
 
 def _jsonable(v: Any) -> Any:
     if isinstance(v, dict):
