@@ -178,6 +178,49 @@ class NoiseStudy:
         ]
         return "\n".join([head, sep, *body])
 
+    def plot(self, *, limit: float | None = 0.02) -> Any:
+        """Draw errors against noise level (median and worst over the trials).
+
+        The drawing code is :func:`receptance.plots.frf.plot_noise_study`, imported here so
+        that importing this module does not import matplotlib.
+
+        Parameters
+        ----------
+        limit : float, optional
+            A horizontal reference line (fraction, default 2 %); None for none.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from receptance.plots.frf import plot_noise_study
+
+        return plot_noise_study(self, limit=limit)
+
+    def to_pandas(self) -> Any:
+        """Every trial's errors, one row per (noise level, trial), as fractions.
+
+        The index is ``(noise, trial)``; columns ``pole_error`` and, when the study
+        designed gains, ``assigned_error`` and ``spillover_error``. :meth:`rows` is its
+        median and maximum per level. Needs pandas (the ``data`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        trials = np.asarray(self.pole_error).shape[1]
+        index = pd.MultiIndex.from_product(
+            [np.asarray(self.noise, dtype=float), np.arange(trials)], names=["noise", "trial"]
+        )
+        cols = {"pole_error": np.asarray(self.pole_error, dtype=float).reshape(-1)}
+        for name in ("assigned_error", "spillover_error"):
+            val = getattr(self, name)
+            if val is not None:
+                cols[name] = np.asarray(val, dtype=float).reshape(-1)
+        return pd.DataFrame(cols, index=index)
+
 
 def _gains(result: Any) -> tuple[np.ndarray, np.ndarray]:
     if hasattr(result, "F") and hasattr(result, "G"):

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -156,6 +157,56 @@ class StabilisationDiagram:
                 f"lambda = {lam.real:.6g}{lam.imag:+.6g}j  stable in {orders.size} orders"
             )
         return "\n".join(lines)
+
+    def plot(self, data: Any = None, *, freq_unit: str = "Hz") -> Any:
+        """Draw the diagram: poles of every order, the stable ones, the chosen modes.
+
+        The drawing code is :func:`receptance.plots.frf.plot_stabilisation`, imported here
+        so that importing this module does not import matplotlib.
+
+        Parameters
+        ----------
+        data : FRFData, optional
+            Draws ``sum |H_ij|`` behind the poles.
+        freq_unit : {"Hz", "rad/s"}
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from receptance.plots.frf import plot_stabilisation
+
+        return plot_stabilisation(self, data, freq_unit=freq_unit)
+
+    def to_pandas(self) -> Any:
+        """Every physical pole of every order, one row each (order by order).
+
+        Columns: ``order``, ``pole`` (complex, ``Im > 0``), ``omega_n`` [rad/s],
+        ``freq_hz``, ``zeta`` (damping ratio), ``stable`` (in frequency and damping); the
+        chosen modes are :attr:`modes`. Needs pandas (the ``data`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        orders = [np.full(lam.size, p, dtype=int) for p, lam in zip(self.orders, self.poles,
+                                                                   strict=True)]
+        lam = np.concatenate([np.asarray(x, dtype=complex) for x in self.poles]) if self.poles \
+            else np.zeros(0, dtype=complex)
+        wn = np.abs(lam)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zeta = -lam.real / wn
+        return pd.DataFrame({
+            "order": np.concatenate(orders) if orders else np.zeros(0, dtype=int),
+            "pole": lam,
+            "omega_n": wn,
+            "freq_hz": wn / (2.0 * math.pi),
+            "zeta": zeta,
+            "stable": np.concatenate([np.asarray(s, dtype=bool) for s in self.stable])
+            if self.stable else np.zeros(0, dtype=bool),
+        })
 
 
 def _physical(lam: np.ndarray, band: tuple[float, float], max_damping: float) -> np.ndarray:

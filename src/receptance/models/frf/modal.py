@@ -654,6 +654,81 @@ class ModalFit:
             f"worst channel fit error {100 * float(self.fit_error.max()):.3g} %"
         )
 
+    def plot(
+        self,
+        kind: str = "fit",
+        *,
+        channels: Any = None,
+        freq_unit: str = "Hz",
+        quantity: str = "receptance",
+    ) -> Any:
+        """Draw the fit: measured against fitted FRFs, or the stabilisation diagram.
+
+        The drawing code is :mod:`receptance.plots.frf`, imported here so that importing
+        this module does not import matplotlib.
+
+        Parameters
+        ----------
+        kind : {"fit", "stabilisation"}
+            ``"fit"``: magnitude and phase per channel, data (dots) and model (lines)
+            (:func:`~receptance.plots.frf.plot_fit`); ``"stabilisation"``: the poles of
+            every pLSCF order over the FRF sum
+            (:func:`~receptance.plots.frf.plot_stabilisation`).
+        channels : sequence of (i, j), optional
+            0-based (response, input) pairs to draw (``"fit"`` only); default all.
+        freq_unit : {"Hz", "rad/s"}
+        quantity : {"receptance", "mobility", "accelerance"}
+            What to draw (``"fit"`` only).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Raises
+        ------
+        ValueError
+            An unknown ``kind``.
+        """
+        from receptance.plots import frf as pfrf
+
+        if kind == "fit":
+            return pfrf.plot_fit(self, channels=channels, freq_unit=freq_unit,
+                                 quantity=quantity)
+        if kind == "stabilisation":
+            return pfrf.plot_stabilisation(self, freq_unit=freq_unit)
+        raise ValueError(f"kind must be 'fit' or 'stabilisation', got {kind!r}")
+
+    def to_pandas(self) -> Any:
+        """Measured and fitted receptances, one row per frequency line and channel.
+
+        The index is ``(omega, response, input)``: ``omega`` [rad/s] of the data,
+        ``response`` the 1-based DoF, ``input`` the 1-based input (column of ``B``),
+        frequency-major. Columns: ``freq_hz``, ``measured`` (``data.H``), ``fitted``
+        (``model.frf(data.omega)``), both complex receptance. Needs pandas (the ``data``
+        extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        data = self.data
+        N, n, m = data.H.shape
+        fitted = np.asarray(self.model.frf(data.omega))
+        index = pd.MultiIndex.from_product(
+            [data.omega, np.arange(1, n + 1), np.arange(1, m + 1)],
+            names=["omega", "response", "input"],
+        )
+        return pd.DataFrame(
+            {
+                "freq_hz": np.repeat(data.omega / (2.0 * np.pi), n * m),
+                "measured": data.H.reshape(-1),
+                "fitted": fitted.reshape(-1),
+            },
+            index=index,
+        )
+
 
 def identify(
     data: FRFData,
