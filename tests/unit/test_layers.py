@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import grimp
 
@@ -41,9 +42,29 @@ def _cycles(graph) -> list[list[str]]:
     return found
 
 
+def _allowed_upward_imports() -> list[tuple[str, str]]:
+    """The layers contract's ``ignore_imports``: the lazy imports of the ``.plot()`` methods."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    root = Path(__file__).resolve().parents[2]
+    config = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    out = []
+    for contract in config["tool"]["importlinter"]["contracts"]:
+        for line in contract.get("ignore_imports", []):
+            importer, imported = (x.strip() for x in line.split("->"))
+            out.append((importer, imported))
+    return out
+
+
 def test_no_module_level_import_cycle():
     graph = grimp.build_graph("receptance")
     assert len(graph.modules) > 30
+    # grimp also sees imports inside functions; the upward ones the contract allows (a
+    # result's .plot() importing its drawing module when called) are not module level
+    for importer, imported in _allowed_upward_imports():
+        graph.remove_import(importer=importer, imported=imported)
     assert _cycles(graph) == []
 
 
