@@ -45,60 +45,60 @@ def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
 
 def draw_study(case: Case, result: StudyResult, out_dir: Path,
                formats: tuple[str, ...] = ("png",)) -> list[FigureFile]:
-    """Draw the figures of a study run into ``out_dir`` (``<key>.png``); set ``result.figures``."""
+    """Draw the figures of a study run into ``out_dir`` (``<key>.png``); set ``result.figures``.
+
+    Each ``FigureSpec.kind`` of the study is drawn by the drawer registered for it in
+    :data:`receptance.plots.study.FIGURE_KINDS`.
+
+    Parameters
+    ----------
+    case : Case
+    result : StudyResult
+        From :func:`~receptance.studies.runner.run_study`.
+    out_dir : Path
+        Folder of the figure files (created).
+    formats : tuple of str
+        File formats (``"png"``, ``"svg"``, ``"pdf"``); the first is the one referenced.
+
+    Returns
+    -------
+    list of FigureFile
+
+    Raises
+    ------
+    ValueError
+        A figure kind no drawer is registered for (the message lists the known kinds).
+    """
     study = get_study(case, result.name)
     runs, analyses = result.scenarios, result.analyses
-
+    # look every kind up before drawing anything: an unknown kind fails at once
+    kinds = [ps.get_figure_kind(spec.kind) for spec in study.figures]
     units = case_units(case)
     files: list[FigureFile] = []
-    for spec in study.figures:
+    for spec, kind in zip(study.figures, kinds, strict=True):
         chosen = range(len(runs)) if spec.scenarios is None else spec.scenarios
         sel = [runs[k] for k in chosen]
         results = [r.result for r in sel]
         labels = [r.label for r in sel]
         head = f"Fig. {spec.figure}" if spec.figure else "Extra"
         title = f"{case.name} - {head}: {study.title}"
-        kind = spec.kind
-        fig = None
-        if kind in ("states", "displacements", "velocities"):
-            signals = {"states": ("x", "xdot"), "displacements": ("x",),
-                       "velocities": ("xdot",)}[kind]
-            fig = ps.plot_time_comparison(results, labels, signals=signals, layout=spec.layout,
-                                          units=units, title=title)
-        elif kind == "phase":
-            fig = ps.plot_phase_portrait(results, labels, units=units, title=title)
-        elif kind == "control":
-            fig = ps.plot_control_effort(results, labels, units=units, title=title)
-        elif kind == "estimates":
-            fig = ps.plot_estimates(results, labels, units=units, title=title)
-        elif kind == "omega":
-            fig = ps.plot_omega(results, labels, units=units, title=title)
-        elif kind == "response_control":
-            fig = ps.plot_response_and_control(results[0], labels[0], units=units, title=title)
-        elif kind == "control_omega":
-            fig = ps.plot_control_and_omega(results[0], labels[0], units=units, title=title)
-        elif kind == "noise":
-            t, noise = _noise_signals(derive_case(case, study.changes), float(results[0].t[-1]))
-            fig = ps.plot_noise(t, noise, units=units, title=title)
-        elif kind == "nyquist" and analyses:
-            fig = ps.plot_nyquist_pair(list(analyses.values()), title=title)
-        elif kind == "limit_cycle" and analyses:
-            fig = ps.plot_limit_cycle_run(results[0], list(analyses.values()),
-                                          [f"{k} loop" for k in analyses], units=units,
-                                          title=title)
-        elif kind not in ("nyquist", "limit_cycle"):
-            raise ValueError(f"unknown figure kind {kind!r}")
+
+        def noise(results: list[Any] = results) -> tuple[np.ndarray, np.ndarray]:
+            return _noise_signals(derive_case(case, study.changes), float(results[0].t[-1]))
+
+        fig = kind.draw(ps.FigureInput(
+            kind=spec.kind, results=results, labels=labels, title=title, units=units,
+            layout=spec.layout, analyses=dict(analyses or {}), noise=noise))
         if fig is None:
             continue
         paths = ps.save_figure(fig, out_dir / spec.key, formats=formats)
-        what = "; ".join(labels) if kind not in ("nyquist", "noise") else ""
+        what = "; ".join(labels) if kind.labels_in_caption else ""
         caption = f"{head} ({case.name}, our run): {study.title}" + (f" - {what}" if what else "")
         if spec.caption:
             caption += f" ({spec.caption})"
         files.append(FigureFile(paths[0], spec.figure, caption, spec.key))
     result.figures = files
     return files
-
 
 
 @dataclass

@@ -17,11 +17,17 @@ built without pyplot (headless, nothing global changes). :func:`save_figure` wri
 * :func:`plot_noise` -- sensor-noise signals (Fig. 4.16).
 * :func:`plot_nyquist_pair` and :func:`plot_limit_cycle_run` -- the describing-function
   analysis of Test case IV (Figs. 4.40, 4.41), reusing :mod:`receptance.plots.deadzone`.
+
+The study catalogue names its figures by kind (``FigureSpec.kind``): :data:`FIGURE_KINDS`
+maps each kind to a drawer registered with :func:`figure_kind`, every drawer with the same
+signature ``draw(FigureInput) -> Figure | None``; :func:`get_figure_kind` looks one up (an
+unknown kind is a ``ValueError`` that lists the known ones).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +39,12 @@ from receptance.simulation.result import Result
 from receptance.studies.units import Units
 
 __all__ = [
+    "FIGURE_KINDS",
+    "FigureInput",
+    "FigureKind",
     "Units",
+    "figure_kind",
+    "get_figure_kind",
     "plot_control_and_omega",
     "plot_control_effort",
     "plot_estimates",
@@ -583,3 +594,177 @@ def save_figure(
         fig.savefig(p, format=fmt, dpi=dpi, **extra)
         out.append(p)
     return out
+
+
+# ------------------------------------------------------------------ figure kinds
+@dataclass(frozen=True)
+class FigureInput:
+    """What a study-figure drawer gets (one signature for every kind).
+
+    Attributes
+    ----------
+    kind : str
+        The figure kind being drawn (one drawer may serve several kinds).
+    results : list of Result
+        The chosen scenarios, one scenario each.
+    labels : list of str
+        Their labels.
+    title : str
+        Figure title.
+    units : Units, optional
+    layout : str
+        ``"overlay"`` or ``"panels"`` (time responses).
+    analyses : dict
+        Loop name -> ``LimitCycleAnalysis`` of the study (empty when none).
+    noise : callable, optional
+        ``noise() -> (t, noise)``: the sensor-noise signals of the study (kind ``"noise"``),
+        computed only when that figure is drawn.
+    """
+
+    kind: str
+    results: list[Result]
+    labels: list[str]
+    title: str = ""
+    units: Units | None = None
+    layout: str = "overlay"
+    analyses: dict[str, Any] = field(default_factory=dict)
+    noise: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+
+
+#: A drawer: the figure of a :class:`FigureInput`, or None when there is nothing to draw.
+Drawer = Callable[[FigureInput], Figure | None]
+
+
+@dataclass(frozen=True)
+class FigureKind:
+    """A registered figure kind.
+
+    Attributes
+    ----------
+    name : str
+    draw : callable
+        ``draw(FigureInput) -> Figure | None``.
+    labels_in_caption : bool
+        Whether the caption lists the scenario labels (not for figures that do not show
+        scenarios, such as the noise signals or the Nyquist diagrams).
+    """
+
+    name: str
+    draw: Drawer
+    labels_in_caption: bool = True
+
+
+#: Figure kind -> :class:`FigureKind`; filled by :func:`figure_kind`.
+FIGURE_KINDS: dict[str, FigureKind] = {}
+
+
+def figure_kind(*names: str, labels_in_caption: bool = True) -> Callable[[Drawer], Drawer]:
+    """Register a drawer under one or more figure kinds (a decorator).
+
+    Parameters
+    ----------
+    *names : str
+        The kinds (``FigureSpec.kind`` values) the drawer draws.
+    labels_in_caption : bool
+        See :class:`FigureKind`.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the drawer unchanged.
+
+    Raises
+    ------
+    ValueError
+        No name, or a kind registered twice.
+    """
+    if not names:
+        raise ValueError("figure_kind needs at least one kind name")
+
+    def register(draw: Drawer) -> Drawer:
+        for name in names:
+            if name in FIGURE_KINDS:
+                raise ValueError(f"figure kind {name!r} is registered twice")
+            FIGURE_KINDS[name] = FigureKind(name, draw, labels_in_caption)
+        return draw
+
+    return register
+
+
+def get_figure_kind(name: str) -> FigureKind:
+    """The registered :class:`FigureKind` called ``name``.
+
+    Raises
+    ------
+    ValueError
+        An unknown kind; the message lists the known ones.
+    """
+    try:
+        return FIGURE_KINDS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown figure kind {name!r}; known kinds: {', '.join(sorted(FIGURE_KINDS))}"
+        ) from None
+
+
+_TIME_SIGNALS = {"states": ("x", "xdot"), "displacements": ("x",), "velocities": ("xdot",)}
+
+
+@figure_kind(*_TIME_SIGNALS)
+def _draw_time(f: FigureInput) -> Figure:
+    return plot_time_comparison(f.results, f.labels, signals=_TIME_SIGNALS[f.kind],
+                                layout=f.layout, units=f.units, title=f.title)
+
+
+@figure_kind("phase")
+def _draw_phase(f: FigureInput) -> Figure:
+    return plot_phase_portrait(f.results, f.labels, units=f.units, title=f.title)
+
+
+@figure_kind("control")
+def _draw_control(f: FigureInput) -> Figure:
+    return plot_control_effort(f.results, f.labels, units=f.units, title=f.title)
+
+
+@figure_kind("estimates")
+def _draw_estimates(f: FigureInput) -> Figure:
+    return plot_estimates(f.results, f.labels, units=f.units, title=f.title)
+
+
+@figure_kind("omega")
+def _draw_omega(f: FigureInput) -> Figure:
+    return plot_omega(f.results, f.labels, units=f.units, title=f.title)
+
+
+@figure_kind("response_control")
+def _draw_response_control(f: FigureInput) -> Figure:
+    return plot_response_and_control(f.results[0], f.labels[0], units=f.units, title=f.title)
+
+
+@figure_kind("control_omega")
+def _draw_control_omega(f: FigureInput) -> Figure:
+    return plot_control_and_omega(f.results[0], f.labels[0], units=f.units, title=f.title)
+
+
+@figure_kind("noise", labels_in_caption=False)
+def _draw_noise(f: FigureInput) -> Figure:
+    if f.noise is None:
+        raise ValueError("the 'noise' figure needs the noise signals (FigureInput.noise)")
+    t, noise = f.noise()
+    return plot_noise(t, noise, units=f.units, title=f.title)
+
+
+@figure_kind("nyquist", labels_in_caption=False)
+def _draw_nyquist(f: FigureInput) -> Figure | None:
+    if not f.analyses:
+        return None
+    return plot_nyquist_pair(list(f.analyses.values()), title=f.title)
+
+
+@figure_kind("limit_cycle")
+def _draw_limit_cycle(f: FigureInput) -> Figure | None:
+    if not f.analyses:
+        return None
+    return plot_limit_cycle_run(f.results[0], list(f.analyses.values()),
+                                [f"{k} loop" for k in f.analyses], units=f.units,
+                                title=f.title)
