@@ -13,7 +13,11 @@ Design (pure functions, Appendix B with ERRATA E31-E37):
 Runtime (discrete-time state machines over a leading batch axis, the
 :class:`Predictor` protocol): :class:`NoPredictor`, :class:`ContinuousFSP`
 (eqs. 2.46-2.49 realised at a base step ``h``) and :class:`DiscreteFSP`
-(eqs. 2.51-2.62 in the stable form 2.58). :func:`linear_loop` runs a small exact
+(eqs. 2.51-2.62 in the stable form 2.58). Each also has ``state()`` /
+``load_state(state)`` (the runtime state between calls, a dict of arrays, keys in each
+``state`` docstring), ``runtime_parameters()`` (the constants the compiled kernel packs)
+and a class attribute ``kernel_kind`` (how :mod:`receptance.control.compiled` packs it;
+a subclass declares its own or runs in numpy). :func:`linear_loop` runs a small exact
 sampled-data loop (linear plant, input delay, state feedback through a
 predictor) used to check the Smith-predictor property.
 
@@ -39,6 +43,7 @@ __all__ = [
     "ContinuousFSPMatrices",
     "ContinuousFilter",
     "DiscreteFSP",
+    "DiscreteFSPMatrices",
     "DiscreteFilter",
     "InternalStability",
     "LoopResponse",
@@ -669,6 +674,22 @@ def is_internally_stable(predictor: Any, margin: float = 0.0) -> InternalStabili
     return InternalStability(stable=rho < 1 - margin, spectral_radius=rho, poles=poles)
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only float copy."""
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _check_keys(state: dict[str, Any], keys: tuple[str, ...], owner: str) -> None:
+    """Raise unless ``state`` has exactly ``keys``."""
+    if set(state) != set(keys):
+        raise SimulationError(
+            f"{owner}.load_state needs the keys {sorted(keys)}; missing "
+            f"{sorted(set(keys) - set(state))}, unknown {sorted(set(state) - set(keys))}"
+        )
+
+
 def _as_batch(a: np.ndarray, batch: int, width: int, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     if a.shape != (batch, width):
@@ -689,6 +710,9 @@ class NoPredictor:
     dt : float
         Call period [s].
     """
+
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`).
+    kernel_kind = "none"
 
     def __init__(self, n: int, m: int, dt: float) -> None:
         self.n = int(n)
@@ -715,6 +739,18 @@ class NoPredictor:
     def poles(self) -> np.ndarray:
         """No state: an empty array."""
         return np.zeros(0, dtype=complex)
+
+    def runtime_parameters(self) -> None:
+        """No constants: ``None``."""
+        return None
+
+    def state(self) -> dict[str, np.ndarray]:
+        """No runtime state: an empty dict."""
+        return {}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Take the empty :meth:`state` (anything else is an error)."""
+        _check_keys(state, (), type(self).__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -744,6 +780,26 @@ class ContinuousFSPMatrices:
     phi: DiscreteStateSpace | None
     phi_siso: DiscreteStateSpace | None
     state_offset: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteFSPMatrices:
+    """A :class:`DiscreteFSP` as one LTI block (:meth:`DiscreteFSP.runtime_parameters`).
+
+    ``z[k+1] = A z[k] + B [v[k]; xi[k]]``, ``xi_hat[k] = C z[k] + D [v[k]; xi[k]]`` with
+    ``D[:, :m] = 0`` (no feedthrough of ``v``); ``z`` is :meth:`DiscreteFSP.join_state` of
+    the predictor's state.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        Shapes ``(N, N)``, ``(N, m + 2n)``, ``(2n, N)``, ``(2n, m + 2n)``, read-only.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
 
 
 class ContinuousFSP:
@@ -781,6 +837,9 @@ class ContinuousFSP:
     hold : {"zoh", "foh"}
         How ``phi`` is discretised.
     """
+
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`).
+    kernel_kind = "continuous_fsp"
 
     def __init__(
         self,
@@ -835,7 +894,6 @@ class ContinuousFSP:
                 raise SimulationError(f"hold must be 'zoh' or 'foh', got {hold!r}")
             self._phi_siso = discretize(*filt.ss(), self.dt, hold)
             self._phi = self._phi_siso.repeat(N)
-        self._line = DelayLine(d, N)
         self.reset(1)
 
     def runtime_matrices(self) -> ContinuousFSPMatrices:
@@ -868,7 +926,9 @@ class ContinuousFSP:
         self._xhat_next = np.zeros((batch, N))
         self._xi = np.zeros((batch, N))
         self._e = np.zeros((batch, N))
-        self._line.reset(batch)
+        # delay line of the model state: a ring of d slots, slot _line_pos is xi_hat[k-d]
+        self._line = np.zeros((self.d, batch, N))
+        self._line_pos = 0
         if self._phi is not None:
             self._phi.reset(batch)
         self._ready = False
@@ -887,7 +947,7 @@ class ContinuousFSP:
         xi = self._xi
         xi[:, :n] = _as_batch(x, self._batch, n, "x")
         xi[:, n:] = _as_batch(xdot, self._batch, n, "xdot")
-        np.subtract(xi, self._line.peek(), out=self._e)
+        np.subtract(xi, self._line[self._line_pos], out=self._e)
         if self._first and self._phi is not None and self._phi.state_offset is not None:
             self._phi.start(self._e)  # FOH: the filter starts from zero continuous state
         self._first = False
@@ -903,7 +963,8 @@ class ContinuousFSP:
         v = _as_batch(v, self._batch, self.m, "v")
         if self._phi is not None:
             self._phi.advance(self._e)
-        self._line.push(self._xhat)
+        self._line[self._line_pos] = self._xhat
+        self._line_pos = (self._line_pos + 1) % self.d
         np.matmul(self._xhat, self._Adt, out=self._xhat_next)
         self._xhat_next += v @ self._Bdt
         self._xhat, self._xhat_next = self._xhat_next, self._xhat
@@ -915,11 +976,10 @@ class ContinuousFSP:
         Keys: ``"model"`` (``xi_hat[k]``), ``"delay_line"`` (``(batch, d, 2n)``, oldest
         first), ``"phi"`` (filter states; empty for ``phi = 1``).
         """
-        buf = self._line._buf
-        order = (np.arange(self.d) + self._line._pos) % self.d
+        order = (np.arange(self.d) + self._line_pos) % self.d
         return {
             "model": self._xhat.copy(),
-            "delay_line": np.moveaxis(buf[order], 0, 1).copy(),
+            "delay_line": np.moveaxis(self._line[order], 0, 1).copy(),
             "phi": np.zeros((self._batch, 0)) if self._phi is None else np.array(self._phi.state),
         }
 
@@ -938,12 +998,44 @@ class ContinuousFSP:
                 f"and ({self._batch}, {self.d}, {N}) (call reset(batch) first)")
         self._xhat = model
         self._xhat_next = np.zeros_like(model)
-        self._line._buf = np.ascontiguousarray(np.moveaxis(line, 1, 0))
-        self._line._pos = 0
+        self._line = np.ascontiguousarray(np.moveaxis(line, 1, 0))
+        self._line_pos = 0
         if self._phi is not None:
             self._phi.reset(self._batch, np.asarray(state["phi"], dtype=float))
         self._first = not started
         self._ready = False
+
+    def runtime_parameters(self) -> ContinuousFSPMatrices:
+        """The constants of the runtime (the state protocol's name for :meth:`runtime_matrices`)."""
+        return self.runtime_matrices()
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The runtime state between calls, copies; :meth:`load_state` takes it back.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The keys of :meth:`internal_state` (``"model"`` (batch, 2n), ``"delay_line"``
+            (batch, d, 2n) oldest first, ``"phi"`` (batch, filter states)) and
+            ``"started"``: whether :meth:`predict` ran since the reset, bool of shape ().
+        """
+        return {**self.internal_state(), "started": np.array(not self._first)}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or extra, or a shape is not that of the batch.
+        """
+        _check_keys(state, ("model", "delay_line", "phi", "started"), type(self).__name__)
+        nz = 0 if self._phi is None else self._phi.n_states
+        phi = np.asarray(state["phi"], dtype=float)
+        if phi.shape != (self._batch, nz):
+            raise SimulationError(f"phi has shape {phi.shape}, expected ({self._batch}, {nz}) "
+                                  "(call reset(batch) first)")
+        self.set_internal_state(state, started=bool(state["started"]))
 
     def poles(self) -> np.ndarray:
         """Realised discrete poles: ``eig(Ad)``, ``d * 2n`` zeros (delay line), filter poles."""
@@ -996,6 +1088,10 @@ class DiscreteFSP:
     Ts : float
         Sample time [s].
     """
+
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`):
+    #: as the one LTI block of :meth:`runtime_parameters`.
+    kernel_kind = "lti"
 
     def __init__(
         self, model: SecondOrderSystem, delay: float, filt: DiscreteFilter, Ts: float
@@ -1219,6 +1315,16 @@ class DiscreteFSP:
             out[k] = x[:, nw:][:, sl].copy()
         return out
 
+    def join_state(self, state: dict[str, Any]) -> np.ndarray:
+        """The :meth:`state_space` state (batch, N) of an :meth:`internal_state` dict.
+
+        The inverse of :meth:`split_state`.
+        """
+        win = np.asarray(state["v_window"], dtype=float)
+        parts = [win.reshape(win.shape[0], self.l * self.m)]
+        parts += [np.asarray(state[k], dtype=float) for k in self._slices]
+        return np.concatenate(parts, axis=1)
+
     def set_internal_state(self, state: dict[str, Any]) -> None:
         """Load a state of :meth:`internal_state` (same keys and shapes), e.g. a compiled run's."""
         win = np.array(state["v_window"], dtype=float)
@@ -1231,6 +1337,47 @@ class DiscreteFSP:
         for k, sl in self._slices.items():
             self._c[:, sl] = np.asarray(state[k], dtype=float)
         self._ready = False
+
+    # ------------------------------------------------------------ state protocol
+    def runtime_parameters(self) -> DiscreteFSPMatrices:
+        """The predictor as one LTI block (read-only copies), for the compiled kernel.
+
+        Returns
+        -------
+        DiscreteFSPMatrices
+            ``A``, ``B``, ``C``, ``D`` of :meth:`state_space` (inputs ``[v; xi]``, no
+            feedthrough of ``v``); its state is :meth:`join_state` of :meth:`state`.
+        """
+        ss = self.state_space()
+        A, B, C, D = (_frozen(a) for a in (ss.A, ss.B, ss.C, ss.D))
+        return DiscreteFSPMatrices(A, B, C, D)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The runtime state between calls: :meth:`internal_state` (copies).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``"v_window"`` (batch, l, m), ``"phi_v"``, ``"phi_1"``, ``"modal"``,
+            ``"phi_xi"`` (batch, states of each part).
+        """
+        return self.internal_state()
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or extra, or a shape is not that of the batch.
+        """
+        _check_keys(state, ("v_window", *self._slices), type(self).__name__)
+        for k, sl in self._slices.items():
+            shape = np.shape(state[k])
+            if shape != (self._batch, sl.stop - sl.start):
+                raise SimulationError(f"{k} has shape {shape}, expected "
+                                      f"({self._batch}, {sl.stop - sl.start})")
+        self.set_internal_state(state)
 
     # ------------------------------------------------------------------ analysis
     def state_space(self) -> DiscreteStateSpace:
