@@ -15,6 +15,13 @@ pure analysis function:
 - :class:`SquareWave`: the persistent-excitation signal added to ``v`` (Test case III).
 - :func:`small_gain_check`: the Appendix C condition, with the numbers a user can read.
 
+Runtime protocol (each of the three estimators): ``reset(batch)``, the step
+(``observe`` / ``push``), ``state()`` / ``load_state(state)`` for the runtime state (a dict
+of arrays, keys in each ``state`` docstring), ``runtime_parameters()`` for the constants
+(:class:`EstimatorParameters`) and the class attribute ``kernel_kind``, which says how the
+compiled kernel (:mod:`receptance.control.compiled`) packs the class. A subclass declares
+its own ``kernel_kind`` or runs in numpy (its step may differ).
+
 Conventions: ``xi = [x; x']``; the virtual control ``v`` is what the feedback asks for
 (after any excitation is added), the estimates parameterise the dead-zone inverse, and
 ``ubar`` is the dead-zone output. Break points are magnitudes (``DESIGN.md``).
@@ -30,6 +37,7 @@ import numpy as np
 from receptance.errors import DesignError, SimulationError
 
 __all__ = [
+    "EstimatorParameters",
     "FixedBreakPoints",
     "Reference15Estimator",
     "SmallGainReport",
@@ -41,7 +49,11 @@ __all__ = [
 
 # ---------------------------------------------------------------------------- helpers
 def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign):
-    """One UIO observation (numpy); updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place."""
+    """One UIO observation; updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place.
+
+    The compiled twin of this step is the estimator block of
+    :func:`receptance.control.compiled.ctl_call` (same operations, same order).
+    """
     w = xi @ PinvT
     w -= xi_prev @ PAdT
     w -= sign * vd
@@ -53,42 +65,6 @@ def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, proje
     if project:
         np.maximum(r, 0.0, out=r)
         np.maximum(l_, 0.0, out=l_)
-
-
-try:  # optional compiled twin of _uio_numpy (same arithmetic, one call: lean 1 kHz loops)
-    import numba as _nb
-
-    @_nb.njit(cache=True)
-    def _uio_compiled(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project,
-                      sign):  # pragma: no cover - compiled
-        B, N = xi.shape
-        m = vd.shape[1]
-        for b in range(B):
-            for i in range(m):
-                w = 0.0
-                for j in range(N):
-                    w += xi[b, j] * PinvT[j, i]
-                w2 = 0.0
-                for j in range(N):
-                    w2 += xi_prev[b, j] * PAdT[j, i]
-                w = w - w2 - sign * vd[b, i]
-                omega[b, i] = w
-                ar[b, i] = vd[b, i] > 0.0
-                al[b, i] = vd[b, i] < 0.0
-                if ar[b, i]:
-                    r[b, i] -= kr[i] * w
-                if al[b, i]:
-                    l_[b, i] += kl[i] * w
-                if project:
-                    if r[b, i] < 0.0:
-                        r[b, i] = 0.0
-                    if l_[b, i] < 0.0:
-                        l_[b, i] = 0.0
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - numba is optional
-    _uio_compiled = None
-    HAVE_NUMBA = False
 
 
 def _per_input(value: Any, m: int, name: str, *, positive: bool) -> np.ndarray:
@@ -131,6 +107,34 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return v
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only float copy."""
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _checked(state: dict[str, Any], shapes: dict[str, tuple[int, ...]],
+             owner: str) -> dict[str, np.ndarray]:
+    """Float copies of the entries of ``state``, checked against ``shapes`` (key -> shape)."""
+    keys = set(state)
+    if keys != set(shapes):
+        raise SimulationError(
+            f"{owner}.load_state needs the keys {sorted(shapes)}; missing "
+            f"{sorted(set(shapes) - keys)}, unknown {sorted(keys - set(shapes))}"
+        )
+    out = {}
+    for k, shape in shapes.items():
+        a = np.array(state[k], dtype=float)
+        if a.shape != shape:
+            raise SimulationError(
+                f"{owner}.load_state: {k!r} has shape {a.shape}, expected {shape} "
+                "(call reset(batch) with the batch of the state first)"
+            )
+        out[k] = a
+    return out
+
+
 def _rows(*arrays: np.ndarray) -> int:
     """Scenario count implied by per-scenario (2-D) initial values (1 when none is 2-D)."""
     return max([a.shape[0] for a in arrays if a.ndim == 2] or [1])
@@ -146,6 +150,43 @@ def _initial(init: np.ndarray, batch: int, name: str) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------- estimators
+@dataclass(frozen=True, eq=False)
+class EstimatorParameters:
+    """The constants of an estimator's step (``runtime_parameters()``), read-only.
+
+    What the compiled kernel (:mod:`receptance.control.compiled`) packs; the runtime
+    state is the estimator's ``state()``.
+
+    Attributes
+    ----------
+    kind : {"fixed", "uio", "reference15"}
+        The estimator's ``kernel_kind``.
+    m : int
+        Inputs.
+    history : int
+        Past values of ``v`` the step keeps: ``d + 1`` (UIO), 1 (reference [15]), 0.
+    gain_right, gain_left : ndarray, shape (m,)
+        ``Kr Ts``, ``Kl Ts`` (zero for fixed break points).
+    project : bool
+        The estimates are clipped at 0.
+    omega_sign : float
+        The sign of ``v`` in ``omega`` (UIO: ``+1`` corrected, ``-1`` printed), else 1.
+    Bd_pinv_T, Bd_pinv_Ad_T : ndarray, shape (2n, m), or None
+        UIO only: ``(Bd^+)^T`` and ``(Bd^+ Ad)^T``, as in ``omega = xi[k] (Bd^+)^T -
+        xi[k-1] (Bd^+ Ad)^T - v[k-d-1]`` (batch-major rows).
+    """
+
+    kind: str
+    m: int
+    history: int
+    gain_right: np.ndarray
+    gain_left: np.ndarray
+    project: bool
+    omega_sign: float = 1.0
+    Bd_pinv_T: np.ndarray | None = None
+    Bd_pinv_Ad_T: np.ndarray | None = None
+
+
 class FixedBreakPoints:
     """Break-point 'estimates' that never change (a dead-zone inverse with known values).
 
@@ -156,6 +197,8 @@ class FixedBreakPoints:
     """
 
     kind = "fixed"
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`).
+    kernel_kind = "fixed"
     needs_ubar = False
 
     def __init__(self, right: Any, left: Any) -> None:
@@ -169,6 +212,28 @@ class FixedBreakPoints:
         """Set the estimates to the fixed values for ``batch`` scenarios."""
         self._r = _initial(self._r0, batch, "right break point")
         self._l = _initial(self._l0, batch, "left break point")
+
+    def runtime_parameters(self) -> EstimatorParameters:
+        """The constants of this block (no adaptation), for the compiled kernel."""
+        zero = _frozen(np.zeros(self.m))
+        return EstimatorParameters(kind=self.kernel_kind, m=self.m, history=0,
+                                   gain_right=zero, gain_left=zero, project=False)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The runtime state, copies: ``"right"``, ``"left"`` (batch, m)."""
+        return {"right": self._r.copy(), "left": self._l.copy()}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or extra, or a shape is not ``(batch, m)``.
+        """
+        shape = self._r.shape
+        st = _checked(state, {"right": shape, "left": shape}, type(self).__name__)
+        self._r, self._l = st["right"], st["left"]
 
     @property
     def right(self) -> np.ndarray:
@@ -230,6 +295,8 @@ class UIOEstimator:
     """
 
     kind = "uio"
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`).
+    kernel_kind = "uio"
     needs_ubar = False
 
     def __init__(
@@ -284,12 +351,7 @@ class UIOEstimator:
         self._kr = self.gain_right * self.Ts
         self._kl = self.gain_left * self.Ts
         self._sign = 1.0 if omega_sign == "corrected" else -1.0
-        self._kernel = _uio_numpy
         self.reset(_rows(self._r0, self._l0))
-
-    def use_compiled(self, flag: bool = True) -> None:
-        """Use the compiled (numba) observation step when numba is installed (same numbers)."""
-        self._kernel = _uio_compiled if (flag and HAVE_NUMBA) else _uio_numpy
 
     @classmethod
     def from_system(
@@ -346,13 +408,12 @@ class UIOEstimator:
         self._omega = np.zeros((batch, self.m))
         self._adapt_r = np.zeros((batch, self.m), dtype=bool)
         self._adapt_l = np.zeros((batch, self.m), dtype=bool)
-        self._k = 0
 
     def observe(self, xi: np.ndarray) -> None:
         """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant."""
         if self._have_prev:
             vd = self._vhist[self._pos]  # v[k-d-1]
-            self._kernel(
+            _uio_numpy(
                 np.ascontiguousarray(xi, dtype=float), self._xi_prev, vd, self._PinvT,
                 self._PAdT, self._kr, self._kl, self._r, self._l, self._omega, self._adapt_r,
                 self._adapt_l, self.project, self._sign,
@@ -365,7 +426,61 @@ class UIOEstimator:
         # the slot just read held v[k-d-1]; it becomes v[k] (read again d+1 instants later)
         self._vhist[self._pos] = v
         self._pos = (self._pos + 1) % (self.d + 1)
-        self._k += 1
+
+    # ------------------------------------------------------------ state protocol
+    def runtime_parameters(self) -> EstimatorParameters:
+        """The constants :meth:`observe` runs with (read-only copies), for the compiled kernel."""
+        return EstimatorParameters(
+            kind=self.kernel_kind, m=self.m, history=self.d + 1,
+            gain_right=_frozen(self._kr), gain_left=_frozen(self._kl), project=self.project,
+            omega_sign=self._sign, Bd_pinv_T=_frozen(self._PinvT),
+            Bd_pinv_Ad_T=_frozen(self._PAdT),
+        )
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The runtime state, copies; :meth:`load_state` takes it back.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``"right"``, ``"left"``: the estimates ``br_hat``, ``bl_hat`` (batch, m);
+            ``"omega"``: the last ``omega`` (batch, m); ``"adapted_right"``,
+            ``"adapted_left"``: the gates of the last instant, bool (batch, m);
+            ``"v_history"``: the pushed ``v``, oldest first, (batch, d + 1, m) (entry 0
+            is the ``v[k-d-1]`` the next :meth:`observe` reads); ``"xi_prev"``: the last
+            observed ``xi`` (batch, 2n); ``"has_previous"``: whether :meth:`observe` was
+            called since the reset, bool of shape ().
+        """
+        order = (self._pos + np.arange(self.d + 1)) % (self.d + 1)
+        return {
+            "right": self._r.copy(), "left": self._l.copy(), "omega": self._omega.copy(),
+            "adapted_right": self._adapt_r.copy(), "adapted_left": self._adapt_l.copy(),
+            "v_history": np.moveaxis(self._vhist[order], 0, 1).copy(),
+            "xi_prev": self._xi_prev.copy(), "has_previous": np.array(self._have_prev),
+        }
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or extra, or a shape is not that of the batch
+            (call :meth:`reset` with the batch first).
+        """
+        batch, m = self._r.shape
+        shapes = {k: (batch, m) for k in ("right", "left", "omega", "adapted_right",
+                                           "adapted_left")}
+        shapes.update(v_history=(batch, self.d + 1, m), xi_prev=(batch, self.N),
+                      has_previous=())
+        st = _checked(state, shapes, type(self).__name__)
+        self._r, self._l, self._omega = st["right"], st["left"], st["omega"]
+        self._adapt_r = st["adapted_right"] != 0
+        self._adapt_l = st["adapted_left"] != 0
+        self._vhist = np.ascontiguousarray(np.moveaxis(st["v_history"], 1, 0))
+        self._pos = 0
+        self._xi_prev = st["xi_prev"]
+        self._have_prev = bool(st["has_previous"])
 
     # ------------------------------------------------------------------ views
     @property
@@ -432,6 +547,8 @@ class Reference15Estimator:
     """
 
     kind = "reference15"
+    #: How the compiled kernel packs this class (see :mod:`receptance.control.compiled`).
+    kernel_kind = "reference15"
     needs_ubar = True
 
     def __init__(
@@ -489,6 +606,44 @@ class Reference15Estimator:
     def push(self, v: np.ndarray) -> None:
         """Store ``v[k]`` (held over the next interval)."""
         self._v_prev = np.array(v, dtype=float)
+
+    # ------------------------------------------------------------ state protocol
+    def runtime_parameters(self) -> EstimatorParameters:
+        """The constants :meth:`observe` runs with (read-only copies), for the compiled kernel."""
+        return EstimatorParameters(kind=self.kernel_kind, m=self.m, history=1,
+                                   gain_right=_frozen(self._kr), gain_left=_frozen(self._kl),
+                                   project=self.project)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The runtime state, copies; :meth:`load_state` takes it back.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``"right"``, ``"left"``, ``"omega"`` (batch, m); ``"adapted_right"``,
+            ``"adapted_left"``, bool (batch, m) (as in :class:`UIOEstimator`);
+            ``"v_prev"``: the last pushed ``v`` (batch, m).
+        """
+        return {"right": self._r.copy(), "left": self._l.copy(), "omega": self._omega.copy(),
+                "adapted_right": self._adapt_r.copy(), "adapted_left": self._adapt_l.copy(),
+                "v_prev": self._v_prev.copy()}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or extra, or a shape is not ``(batch, m)``.
+        """
+        shape = self._r.shape
+        st = _checked(state, dict.fromkeys(("right", "left", "omega", "adapted_right",
+                                            "adapted_left", "v_prev"), shape),
+                      type(self).__name__)
+        self._r, self._l, self._omega = st["right"], st["left"], st["omega"]
+        self._adapt_r = st["adapted_right"] != 0
+        self._adapt_l = st["adapted_left"] != 0
+        self._v_prev = st["v_prev"]
 
     right = UIOEstimator.right
     left = UIOEstimator.left

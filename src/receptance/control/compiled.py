@@ -14,9 +14,14 @@ same arithmetic, in the same order, as the numpy objects:
 - the linear predictor parts are stored as sparse (COO) matrices: a product skips only
   exact zeros, so it equals the dense product term for term.
 
-:func:`pack_controller` reads the matrices of the blocks (for the predictors,
-``ContinuousFSP.runtime_matrices()`` and ``DiscreteFSP.state_space()``) and returns
-``None`` for anything it does not know, in which case the numpy path runs.
+:func:`pack_controller` uses only the public protocol of the blocks: each block's class
+says how it packs (``kernel_kind``: predictors ``"none"``, ``"continuous_fsp"``,
+``"lti"``; estimators ``"fixed"``, ``"uio"``, ``"reference15"``), its
+``runtime_parameters()`` give the constants, and ``Controller.state()`` the state. It
+returns ``None`` for a block of another kind, in which case the numpy path runs.
+:func:`unpack_state` and :func:`pack_state` map the packed state to the controller's
+``state()`` dict and back; :func:`write_back` loads it into the objects
+(``Controller.load_state``).
 """
 
 from __future__ import annotations
@@ -26,10 +31,10 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from receptance.control import predictor as pm
-from receptance.control.adaptive import FixedBreakPoints, Reference15Estimator, UIOEstimator
+from receptance.errors import SimulationError
 
-__all__ = ["ControllerPack", "ctl_call", "ctl_step", "pack_controller", "write_back"]
+__all__ = ["ESTIMATOR_KINDS", "PREDICTOR_KINDS", "ControllerPack", "ctl_call", "ctl_step",
+           "kernel_kind", "pack_controller", "pack_state", "unpack_state", "write_back"]
 
 
 # predictor kinds
@@ -440,6 +445,31 @@ class ControllerPack:
         o = int(self.I[field]) + first
         self.S[o : o + value.shape[1]] = value.T
 
+    def set_slots(self, field: int, value: np.ndarray) -> None:
+        """Write (count, batch, width) values into the slots from ``field`` (as :meth:`slots`)."""
+        value = np.asarray(value, dtype=float)
+        count, batch, width = value.shape
+        o = int(self.I[field])
+        self.S[o : o + count * width] = np.moveaxis(value, 1, 2).reshape(count * width, batch)
+
+
+#: Predictor ``kernel_kind`` -> packed kind (``None``, no predictor, packs as ``"none"``).
+PREDICTOR_KINDS = {"none": P_NONE, "continuous_fsp": P_CFSP, "lti": P_LTI}
+#: Estimator ``kernel_kind`` -> packed kind (``None``, no estimator, is ``E_NONE``).
+ESTIMATOR_KINDS = {"fixed": E_FIXED, "uio": E_UIO, "reference15": E_REF15}
+
+
+def kernel_kind(block: Any) -> str | None:
+    """How the kernel packs ``block``: the ``kernel_kind`` its own class declares.
+
+    A subclass inherits no kind (its step may differ from the one the kernel runs): it
+    runs in numpy unless it declares a ``kernel_kind`` itself. ``None`` (no block) is
+    ``"none"``.
+    """
+    if block is None:
+        return "none"
+    return vars(type(block)).get("kernel_kind")
+
 
 def _predictor_parts(pred: Any, n: int, m: int) -> dict[str, Any] | None:
     """Kind, sizes and matrices of a predictor the kernel knows (``None`` otherwise)."""
@@ -447,15 +477,13 @@ def _predictor_parts(pred: Any, n: int, m: int) -> dict[str, Any] | None:
     empty = np.zeros((0, 0))
     out: dict[str, Any] = {"Ad": empty, "Bd": empty, "d": 1, "coo": [empty] * 5, "nz": 0,
                            "nlu": 0}
-    if pred is None or type(pred) is pm.NoPredictor:
-        out["pkind"] = P_NONE
-    elif type(pred) is pm.ContinuousFSP:
-        try:
-            rt = pred.runtime_matrices()
-        except AttributeError:
-            return None
-        out.update(pkind=P_CFSP, Ad=np.asarray(rt.Ad, float), Bd=np.asarray(rt.Bd, float),
-                   d=int(rt.d))
+    pkind = PREDICTOR_KINDS.get(kernel_kind(pred))
+    if pkind is None:
+        return None
+    out["pkind"] = pkind
+    if pkind == P_CFSP:
+        rt = pred.runtime_parameters()
+        out.update(Ad=np.asarray(rt.Ad, float), Bd=np.asarray(rt.Bd, float), d=int(rt.d))
         phi = rt.phi
         if phi is not None:
             # with a first-order hold the filter starts from zero continuous state at the
@@ -466,25 +494,23 @@ def _predictor_parts(pred: Any, n: int, m: int) -> dict[str, Any] | None:
             out["nz"] = phi.n_states
             if not any(np.any(c) for c in out["coo"][:4]):
                 return None
-    elif type(pred) is pm.DiscreteFSP:
-        try:
-            ss = pred.state_space()
-        except Exception:  # noqa: BLE001 - any failure: use the numpy path
-            return None
-        A, Bm, C, Dm = (np.asarray(a, dtype=float) for a in (ss.A, ss.B, ss.C, ss.D))
+    elif pkind == P_LTI:
+        rt = pred.runtime_parameters()
+        A, Bm, C, Dm = (np.asarray(a, dtype=float) for a in (rt.A, rt.B, rt.C, rt.D))
         if Bm.shape[1] != m + N or C.shape[0] != N or np.any(Dm[:, :m]):
             return None
-        out.update(pkind=P_LTI, coo=[A, Bm, C, Dm, empty], nz=A.shape[0], nlu=m + N)
-    else:
-        return None
+        out.update(coo=[A, Bm, C, Dm, empty], nz=A.shape[0], nlu=m + N)
     return out
 
 
 def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
     """Pack ``ctl`` (a :class:`~receptance.control.controller.Controller`) for ``batch`` scenarios.
 
-    Call right after ``ctl.reset(batch)``: the packed state is that state. Returns
-    ``None`` when a block is not supported (then the numpy objects must run).
+    Reads only the public protocol of the blocks: their ``kernel_kind`` (see
+    :func:`kernel_kind`), ``runtime_parameters()`` for the constants, and the controller's
+    ``state()`` for the state packed (so call it with the controller at ``batch``, e.g.
+    right after ``ctl.reset(batch)``). Returns ``None`` when a block is not supported
+    (then the numpy objects must run).
     """
     n, m, B = ctl.n, ctl.m, int(batch)
     N = 2 * n
@@ -497,19 +523,18 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
     PinvT = PAdT = np.zeros((N, m))
     if est is None:
         ekind = E_NONE
-    elif type(est) is FixedBreakPoints:
-        ekind = E_FIXED
-    elif type(est) is UIOEstimator:
-        ekind = E_UIO
-        nh = est.d + 1
-        PinvT, PAdT, kr, kl = est._PinvT, est._PAdT, est._kr, est._kl
-        project, sign = int(est.project), float(est._sign)
-    elif type(est) is Reference15Estimator:
-        ekind = E_REF15
-        kr, kl, project = est._kr, est._kl, int(est.project)
     else:
-        return None
-    if est is not None and est._r.shape != (B, m):
+        ekind = ESTIMATOR_KINDS.get(kernel_kind(est))
+        if ekind is None:
+            return None
+        par = est.runtime_parameters()
+        if ekind in (E_UIO, E_REF15):
+            kr, kl, project = par.gain_right, par.gain_left, int(par.project)
+        if ekind == E_UIO:
+            nh, sign = int(par.history), float(par.omega_sign)
+            PinvT, PAdT = par.Bd_pinv_T, par.Bd_pinv_Ad_T
+    state = ctl.state()
+    if est is not None and np.shape(state["estimator.right"]) != (B, m):
         return None
     pk = ControllerPack(B)
     nz, nlu, d = parts["nz"], parts["nlu"], parts["d"]
@@ -538,52 +563,123 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
                          (P_KL, kl), (P_VALS, vals), (P_BETA, ctl.beta), (P_SIGN, sign)):
         pk._par(field, value)
     pk._finish()
-    if est is not None:  # the initial estimates, as ctl.reset(batch) left them
-        pk.set_rows(S_R, est._r)
-        pk.set_rows(S_L, est._l)
+    pack_state(ctl, pk, state)
     return pk
 
 
-def write_back(ctl: Any, pack: ControllerPack) -> None:
-    """Leave ``ctl``, its estimator and its predictor in the state the packed controller is in."""
-    n, m = ctl.n, ctl.m
-    calls = pack.calls
-    _write_back_predictor(ctl.predictor, pack)
-    ctl._v = pack.rows(S_HV, m)
-    ctl._u = pack.rows(S_HU, m)
-    ctl._xf = pack.rows(S_HXF, n)
-    ctl._xdf = pack.rows(S_HXDF, n)
-    ctl._k = int(calls)
-    est = ctl.estimator
-    if pack.ekind in (E_UIO, E_REF15):
-        samples = (calls - 1) // ctl.ratio + 1 if calls else 0
-        est._r = pack.rows(S_R, m)
-        est._l = pack.rows(S_L, m)
-        est._omega = pack.rows(S_OM, m)
-        est._adapt_r = pack.rows(S_AR, m) > 0.5
-        est._adapt_l = pack.rows(S_AL, m) > 0.5
-        if pack.ekind == E_UIO:
-            nh = est.d + 1
-            est._vhist = pack.slots(S_VH, nh, m)
-            est._pos = samples % nh
-            est._k = samples
-            est._xi_prev = pack.rows(S_XIP, 2 * n)
-            est._have_prev = samples > 0
-        else:
-            est._v_prev = pack.rows(S_VH, m)
+def _samples(calls: int, ratio: int) -> int:
+    """Sample instants among the first ``calls`` controller calls."""
+    return (calls - 1) // ratio + 1 if calls else 0
 
 
-def _write_back_predictor(pred: Any, pack: ControllerPack) -> None:
-    """The predictor's :meth:`set_internal_state` from the packed state after ``calls``."""
-    calls, N, nz = pack.calls, 2 * int(pack.I[H_N]), int(pack.I[H_NZ])
-    par = calls & 1
+def _part(state: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """The entries of ``state`` under ``prefix`` (``"predictor."``), without it."""
+    return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+
+def unpack_state(ctl: Any, pack: ControllerPack) -> dict[str, np.ndarray]:
+    """The :meth:`Controller.state` of ``ctl`` whose runtime state is ``pack`` (copies).
+
+    The keys and shapes are those of the numpy controller (see
+    :meth:`receptance.control.controller.Controller.state`).
+    """
+    n, m, calls = ctl.n, ctl.m, int(pack.calls)
+    N, nz, par = 2 * n, int(pack.I[H_NZ]), calls & 1
+    exc = 0.0
+    if ctl.excitation is not None and calls:
+        exc = float(ctl.excitation(((calls - 1) // ctl.ratio) * ctl.Ts))
+    out = {"calls": np.array(calls), "v": pack.rows(S_HV, m), "u_hat": pack.rows(S_HU, m),
+           "x_f": pack.rows(S_HXF, n), "xdot_f": pack.rows(S_HXDF, n),
+           "excitation": np.array(exc)}
+    pred: dict[str, np.ndarray] = {}
     if pack.pkind == P_CFSP:
         d = int(pack.I[H_D])
         # slot q holds the model state of the last call k = q (mod d); oldest first
         # from the slot of the next call
         order = (calls + np.arange(d)) % d
-        line = np.moveaxis(pack.slots(S_LINE, d, N)[order], 0, 1)
-        pred.set_internal_state({"model": pack.rows(S_XHAT, N, par * N), "delay_line": line,
-                                 "phi": pack.rows(S_Z, nz, par * nz)}, started=calls > 0)
+        pred = {"model": pack.rows(S_XHAT, N, par * N),
+                "delay_line": np.moveaxis(pack.slots(S_LINE, d, N)[order], 0, 1),
+                "phi": pack.rows(S_Z, nz, par * nz), "started": np.array(calls > 0)}
     elif pack.pkind == P_LTI:
-        pred.set_internal_state(pred.split_state(pack.rows(S_Z, nz, par * nz)))
+        pred = ctl.predictor.split_state(pack.rows(S_Z, nz, par * nz))
+    est: dict[str, np.ndarray] = {}
+    if pack.ekind != E_NONE:
+        est = {"right": pack.rows(S_R, m), "left": pack.rows(S_L, m)}
+    if pack.ekind in (E_UIO, E_REF15):
+        est.update(omega=pack.rows(S_OM, m), adapted_right=pack.rows(S_AR, m) > 0.5,
+                   adapted_left=pack.rows(S_AL, m) > 0.5)
+    if pack.ekind == E_UIO:
+        nh, samples = int(pack.I[H_NH]), _samples(calls, ctl.ratio)
+        # slot q holds v of the last sample s = q (mod nh); oldest first from the next one
+        order = (samples + np.arange(nh)) % nh
+        est.update(v_history=np.moveaxis(pack.slots(S_VH, nh, m)[order], 0, 1),
+                   xi_prev=pack.rows(S_XIP, N), has_previous=np.array(samples > 0))
+    elif pack.ekind == E_REF15:
+        est["v_prev"] = pack.rows(S_VH, m)
+    out.update({f"predictor.{k}": v for k, v in pred.items()})
+    out.update({f"estimator.{k}": v for k, v in est.items()})
+    return out
+
+
+def pack_state(ctl: Any, pack: ControllerPack, state: dict[str, Any]) -> None:
+    """Write a ``Controller.state()`` of ``ctl`` into ``pack`` (inverse of :func:`unpack_state`).
+
+    Raises
+    ------
+    SimulationError
+        If the state is not one a controller call sequence reaches (a started
+        predictor or a UIO with a previous ``xi`` at call 0, or the reverse): the packed
+        blocks derive those from the call count.
+    """
+    n, m, calls = ctl.n, ctl.m, int(state["calls"])
+    N, nz, par = 2 * n, int(pack.I[H_NZ]), calls & 1
+    for field, key in ((S_HV, "v"), (S_HU, "u_hat"), (S_HXF, "x_f"), (S_HXDF, "xdot_f")):
+        pack.set_rows(field, state[key])
+    pred = _part(state, "predictor.")
+    if pack.pkind == P_CFSP:
+        if bool(pred["started"]) != (calls > 0):
+            raise SimulationError(
+                f"the predictor state says started={bool(pred['started'])} at call {calls}; "
+                "the compiled controller starts the predictor at call 0 only"
+            )
+        d = int(pack.I[H_D])
+        line = np.asarray(pred["delay_line"], dtype=float)
+        slots = np.empty((d, pack.batch, N))
+        slots[(calls + np.arange(d)) % d] = np.moveaxis(line, 1, 0)
+        pack.set_slots(S_LINE, slots)
+        pack.set_rows(S_XHAT, pred["model"], par * N)
+        pack.set_rows(S_Z, pred["phi"], par * nz)
+    elif pack.pkind == P_LTI:
+        pack.set_rows(S_Z, ctl.predictor.join_state(pred), par * nz)
+        pack.set_rows(S_LU, state["v"])  # the held v, the first inputs of the block
+    est = _part(state, "estimator.")
+    if pack.ekind != E_NONE:
+        pack.set_rows(S_R, est["right"])
+        pack.set_rows(S_L, est["left"])
+    if pack.ekind in (E_UIO, E_REF15):
+        pack.set_rows(S_OM, est["omega"])
+        pack.set_rows(S_AR, np.asarray(est["adapted_right"], dtype=float))
+        pack.set_rows(S_AL, np.asarray(est["adapted_left"], dtype=float))
+    if pack.ekind == E_UIO:
+        nh, samples = int(pack.I[H_NH]), _samples(calls, ctl.ratio)
+        if bool(est["has_previous"]) != (samples > 0):
+            raise SimulationError(
+                f"the UIO state says has_previous={bool(est['has_previous'])} after {samples} "
+                "samples; the compiled controller observes at every sample instant"
+            )
+        hist = np.asarray(est["v_history"], dtype=float)
+        slots = np.empty((nh, pack.batch, m))
+        slots[(samples + np.arange(nh)) % nh] = np.moveaxis(hist, 1, 0)
+        pack.set_slots(S_VH, slots)
+        pack.set_rows(S_XIP, est["xi_prev"])
+    elif pack.ekind == E_REF15:
+        pack.set_rows(S_VH, est["v_prev"])
+    pack.calls = calls
+
+
+def write_back(ctl: Any, pack: ControllerPack) -> None:
+    """Leave ``ctl``, its estimator and its predictor in the state the packed controller is in.
+
+    ``ctl.load_state(unpack_state(ctl, pack))``: the public state protocol only.
+    """
+    ctl.load_state(unpack_state(ctl, pack))

@@ -33,40 +33,6 @@ from receptance.errors import DesignError, SimulationError
 
 __all__ = ["Controller", "INVERSES"]
 
-try:  # optional compiled feedback + inverse (same arithmetic as the numpy branch of step)
-    import numba as _nb
-
-    @_nb.njit(cache=True)
-    def _feedback_inverse(xf, xdf, FT, GT, exc, r, l_, beta, mode, v, u):  # pragma: no cover
-        B, n = xf.shape
-        m = FT.shape[1]
-        for b in range(B):
-            for i in range(m):
-                a = 0.0
-                for j in range(n):
-                    a += xdf[b, j] * FT[j, i]
-                g = 0.0
-                for j in range(n):
-                    g += xf[b, j] * GT[j, i]
-                vv = a + g + exc
-                v[b, i] = vv
-                if mode == 0:
-                    s = beta * vv
-                    if s < -l_[b, i]:
-                        s = -l_[b, i]
-                    if s > r[b, i]:
-                        s = r[b, i]
-                    u[b, i] = vv + s
-                elif mode == 1:
-                    u[b, i] = vv + (r[b, i] if vv > 0 else 0.0) - (l_[b, i] if vv < 0 else 0.0)
-                else:
-                    u[b, i] = vv
-
-    _HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    _feedback_inverse = None
-    _HAVE_NUMBA = False
-
 #: Dead-zone inverses a :class:`Controller` can apply.
 INVERSES = ("smooth", "exact", "none")
 
@@ -113,20 +79,33 @@ class Controller:
     excitation : SquareWave or callable, optional
         ``t -> value`` added to ``v`` on every input.
     compiled : bool, optional
-        ``True`` (the default when numba is installed): one compiled call per
-        :meth:`step` runs the predictor, the estimator, the feedback and the inverse
-        (:func:`receptance.control.compiled.ctl_step`, the blocks of the compiled simulation loop,
-        same numbers as the numpy blocks to rounding); the controller then owns the
-        runtime state (:attr:`v`, :attr:`estimates`, ... read it; the predictor and
-        estimator objects hold the design, and :meth:`sync` copies the runtime state
-        into them). A predictor or estimator the kernel does not
-        know falls back to the numpy predictor with compiled UIO/feedback steps.
-        ``False``: the numpy blocks (each object advances its own state).
+        ``True`` (the default): when the kernel knows every block, one compiled call per
+        :meth:`step` runs the predictor, the estimator, the feedback and the inverse on
+        packed arrays (:func:`receptance.control.compiled.ctl_step`, the blocks of the
+        compiled simulation loop, same numbers as the numpy blocks to rounding). The
+        kernel knows a block whose class declares a ``kernel_kind``: :class:`NoPredictor
+        <receptance.control.predictor.NoPredictor>`, ``ContinuousFSP``, ``DiscreteFSP``,
+        :class:`UIOEstimator`, :class:`Reference15Estimator`, :class:`FixedBreakPoints`
+        (a subclass must declare its own). The controller then owns the runtime state:
+        :attr:`v`, :attr:`estimates`, ..., :meth:`state` read the packed arrays, the
+        predictor and estimator objects keep the design, and :meth:`sync` copies the
+        runtime state into them. With any other block the numpy blocks run, as with
+        ``False``: each object advances its own state. :attr:`engine` says which runs.
+        (:func:`receptance.simulation.simulate.simulate` chooses its own engine: it
+        packs the controller for its compiled loop whatever ``compiled`` is.)
 
     Attributes
     ----------
     dt : float
         Period at which :meth:`step` must be called [s].
+    compiled : bool
+        The ``compiled`` asked for (:attr:`engine`: what runs).
+
+    Notes
+    -----
+    :meth:`state` and :meth:`load_state` give and take the whole runtime state (the
+    controller's, its predictor's and its estimator's) as a dict of arrays, the same for
+    both engines: a state saved from one engine continues in the other.
     """
 
     def __init__(
@@ -197,11 +176,8 @@ class Controller:
         self._FT = np.ascontiguousarray(self.F.T)
         self._GT = np.ascontiguousarray(self.G.T)
         self._kind = getattr(estimator, "kind", "none")
-        self.compiled = bool((True if compiled is None else compiled) and _HAVE_NUMBA)
+        self.compiled = True if compiled is None else bool(compiled)
         self._pack: Any = None
-        self._mode = {"smooth": 0, "exact": 1, "none": 2}[inverse]
-        if self.compiled and hasattr(estimator, "use_compiled"):
-            estimator.use_compiled(True)
         self.reset(1 if estimator is None else estimator.right.shape[0])
 
     # ---------------------------------------------------------------- runtime
@@ -222,7 +198,6 @@ class Controller:
         self._xdf = np.zeros((batch, self.n))
         self._xi = np.zeros((batch, 2 * self.n))
         self._exc = 0.0
-        self._zero = np.zeros((batch, self.m))
         self._pack = None
         if self.compiled:
             from receptance.control import compiled
@@ -266,15 +241,7 @@ class Controller:
                 est.observe(ubar)
             if self.excitation is not None:
                 self._exc = float(self.excitation((k // self.ratio) * self.Ts))
-            if self.compiled:
-                v = np.empty((self.batch, self.m))
-                u = np.empty((self.batch, self.m))
-                r, lft = (est._r, est._l) if est is not None else (self._zero, self._zero)
-                _feedback_inverse(np.ascontiguousarray(xf), np.ascontiguousarray(xdf),
-                                  self._FT, self._GT, self._exc, r, lft, self.beta,
-                                  self._mode, v, u)
-            else:
-                v, u = self._feedback_numpy(xf, xdf, est)
+            v, u = self._feedback_numpy(xf, xdf, est)
             if kind in ("uio", "reference15"):
                 est.push(v)
             self._v = v
@@ -332,10 +299,10 @@ class Controller:
         if self.excitation is not None:
             v += self._exc
         if self.inverse == "smooth":
-            r, lft = est._r, est._l
+            r, lft = est.right, est.left
             u = v + np.minimum(np.maximum(self.beta * v, -lft), r)
         elif self.inverse == "exact":
-            r, lft = est._r, est._l
+            r, lft = est.right, est.left
             u = v + np.where(v > 0, r, 0.0) - np.where(v < 0, lft, 0.0)
         else:
             u = v
@@ -344,18 +311,124 @@ class Controller:
     def sync(self) -> None:
         """Copy the compiled runtime state into the predictor and estimator objects.
 
-        With ``compiled=True`` :meth:`step` advances packed arrays, and the views of this
-        controller read them; the predictor's :meth:`internal_state` and the estimator's
-        own attributes show that state after ``sync()`` (a copy: the next step moves on
-        without them). A no-op for the numpy blocks. :func:`receptance.simulation.simulate.simulate`
-        syncs at the end of a compiled run.
+        With the compiled engine :meth:`step` advances packed arrays, and the views of
+        this controller read them; the predictor's and the estimator's ``state()`` and
+        views show that state after ``sync()`` (a copy: the next step moves on without
+        them). A no-op for the numpy blocks. :func:`receptance.simulation.simulate.simulate`
+        loads the state of its compiled run into the controller at the end.
+        """
+        if self._pack is not None:
+            self._load(self.state())
+
+    # ----------------------------------------------------------- state protocol
+    def state(self) -> dict[str, np.ndarray]:
+        """The whole runtime state, copies; :meth:`load_state` takes it back.
+
+        The same keys and shapes for both engines (the compiled one reads its packed
+        arrays).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``"calls"``: calls of :meth:`step` since the reset, int of shape ();
+            ``"v"``, ``"u_hat"``: held virtual control and command (batch, m);
+            ``"x_f"``, ``"xdot_f"``: the predicted state they were computed from
+            (batch, n); ``"excitation"``: the excitation in ``v``, float of shape ();
+            ``"predictor.<key>"`` and ``"estimator.<key>"``: the entries of the
+            predictor's and the estimator's ``state()`` (none without the block).
+
+        Raises
+        ------
+        SimulationError
+            If the predictor or the estimator has no ``state()`` (a custom block).
         """
         if self._pack is not None:
             from receptance.control import compiled
 
-            compiled.write_back(self, self._pack)
+            return compiled.unpack_state(self, self._pack)
+        out = {"calls": np.array(self._k), "v": np.array(self._v, dtype=float),
+               "u_hat": np.array(self._u, dtype=float), "x_f": np.array(self._xf, dtype=float),
+               "xdot_f": np.array(self._xdf, dtype=float), "excitation": np.array(self._exc)}
+        for name, block in (("predictor", self.predictor), ("estimator", self.estimator)):
+            if block is not None:
+                out.update({f"{name}.{k}": v for k, v in self._block_state(name, block).items()})
+        return out
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch; either engine's).
+
+        Raises
+        ------
+        SimulationError
+            If a key is missing or unknown or a shape is not that of the batch (call
+            :meth:`reset` with the batch of the state first), or, for the compiled engine,
+            a state no call sequence from a reset reaches.
+        """
+        self._load(state)
+        if self._pack is not None:
+            from receptance.control import compiled
+
+            compiled.pack_state(self, self._pack, state)
+
+    @staticmethod
+    def _block_state(name: str, block: Any) -> dict[str, np.ndarray]:
+        if not callable(getattr(block, "state", None)):
+            raise SimulationError(
+                f"the {name} ({type(block).__name__}) has no state(); the controller state "
+                "needs the state protocol of its blocks (state() and load_state())"
+            )
+        return block.state()
+
+    def _load(self, state: dict[str, Any]) -> None:
+        """:meth:`load_state` into this object and its blocks (not the packed arrays)."""
+        own = ("calls", "v", "u_hat", "x_f", "xdot_f", "excitation")
+        parts: dict[str, dict[str, Any]] = {"predictor": {}, "estimator": {}}
+        unknown = []
+        for key, value in state.items():
+            name, _, sub = key.partition(".")
+            if sub and name in parts and getattr(self, name) is not None:
+                parts[name][sub] = value
+            elif key not in own:
+                unknown.append(key)
+        missing = [k for k in own if k not in state]
+        if unknown or missing:
+            raise SimulationError(f"Controller.load_state: missing keys {missing}, unknown "
+                                  f"keys {unknown}")
+        B, n, m = self.batch, self.n, self.m
+        arrays = {}
+        for key, width in (("v", m), ("u_hat", m), ("x_f", n), ("xdot_f", n)):
+            a = np.array(state[key], dtype=float)
+            if a.shape != (B, width):
+                raise SimulationError(f"Controller.load_state: {key!r} has shape {a.shape}, "
+                                      f"expected ({B}, {width}) (call reset(batch) first)")
+            arrays[key] = a
+        for name in ("predictor", "estimator"):
+            block = getattr(self, name)
+            if block is not None:
+                if not callable(getattr(block, "load_state", None)):
+                    raise SimulationError(f"the {name} ({type(block).__name__}) has no "
+                                          "load_state()")
+                block.load_state(parts[name])
+        self._k = int(state["calls"])
+        self._v, self._u = arrays["v"], arrays["u_hat"]
+        self._xf, self._xdf = arrays["x_f"], arrays["xdot_f"]
+        self._exc = float(state["excitation"])
 
     # ------------------------------------------------------------------ views
+    @property
+    def engine(self) -> Literal["compiled", "numpy"]:
+        """What :meth:`step` runs: the packed kernel or the numpy blocks (see ``compiled``)."""
+        return "compiled" if self._pack is not None else "numpy"
+
+    @property
+    def pack(self) -> Any:
+        """The packed arrays the compiled :meth:`step` advances, or ``None`` (numpy blocks).
+
+        A :class:`receptance.control.compiled.ControllerPack`; the simulation's compiled
+        loop runs on it.
+        """
+        return self._pack
+
     def _packed(self, field: str, width: int) -> np.ndarray:
         from receptance.control import compiled
 

@@ -425,7 +425,7 @@ def simulate(
         if why is None:
             from receptance.control import compiled
 
-            pack = getattr(controller, "_pack", None) or compiled.pack_controller(controller, B)
+            pack = controller.pack or compiled.pack_controller(controller, B)
             if pack is None:
                 why = "a controller block the kernel does not know"
         if why is not None and engine in ("compiled", "generic", "specialised"):
