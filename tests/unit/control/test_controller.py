@@ -99,3 +99,23 @@ def test_compiled_steps_give_the_same_numbers():
     assert np.max(np.abs(a.right - b.right)) <= 1e-12
     assert np.max(np.abs(a.left - b.left)) <= 1e-12
     assert np.max(np.abs(a.omega - b.omega)) <= 1e-12
+
+
+def test_compiled_flag_and_engine(sys1):
+    """compiled=True packs the blocks the kernel knows; anything else runs the numpy blocks."""
+    est = UIOEstimator.from_system(sys1, 0.3, 0.1, [0.15], [0.15], [1.4], [1.4])
+    F, G = np.array([[-2.0, -2.0]]), np.array([[-1.0, -1.0]])
+    c = Controller(F, G, 0.1, estimator=est)
+    assert c.compiled and c.engine == "compiled" and c.pack is not None
+    c = Controller(F, G, 0.1, estimator=est, compiled=False)
+    assert not c.compiled and c.engine == "numpy" and c.pack is None
+
+    class Logged(UIOEstimator):  # a subclass declares no kernel_kind: its step may differ
+        pass
+
+    logged = Logged(est.Ad, est.Bd, est.d, 0.1, [0.15], [0.15], [1.4], [1.4])
+    c = Controller(F, G, 0.1, estimator=logged)
+    assert c.compiled and c.engine == "numpy" and c.pack is None
+    u = c.step(np.ones((1, 2)), np.zeros((1, 2)))
+    np.testing.assert_allclose(u, Controller(F, G, 0.1, estimator=est).step(
+        np.ones((1, 2)), np.zeros((1, 2))), rtol=1e-12)
