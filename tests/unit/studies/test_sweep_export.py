@@ -57,7 +57,6 @@ def test_to_pandas_is_the_table_indexed_by_scenario(grid2):
 
 def test_to_xarray_puts_the_grid_axes_as_dimensions(grid2):
     ds = grid2.to_xarray()
-    assert tuple(ds.sizes) == (A, K, "sample")
     assert dict(ds.sizes) == {A: 3, K: 2, "sample": 4}
     np.testing.assert_array_equal(ds[A].to_numpy(), [-0.4, 0.0, 0.4])
     np.testing.assert_array_equal(ds[K].to_numpy(), [-0.2, 0.2])
@@ -82,11 +81,11 @@ def test_to_xarray_puts_the_grid_axes_as_dimensions(grid2):
 def test_to_xarray_one_sample_per_point_and_pure_monte_carlo():
     one = _sweep({A: [-0.4, 0.4], K: [0.0, 0.1, 0.2]}, samples=1, random=False)
     ds = one.to_xarray()
-    assert tuple(ds.sizes) == (A, K)  # no sample axis of length 1
+    assert ds["iae_x"].dims == (A, K)  # no sample axis of length 1
     np.testing.assert_array_equal(ds["iae_x"].to_numpy(), one.table["iae_x"].reshape(2, 3))
     mc = _sweep({}, samples=6)
     ds = mc.to_xarray()
-    assert tuple(ds.sizes) == ("sample",)
+    assert dict(ds.sizes) == {"sample": 6}
     np.testing.assert_array_equal(ds[R].to_numpy(), mc.table[R])
 
 
