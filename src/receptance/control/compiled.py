@@ -578,10 +578,20 @@ def _part(state: dict[str, Any], prefix: str) -> dict[str, Any]:
 
 
 def unpack_state(ctl: Any, pack: ControllerPack) -> dict[str, np.ndarray]:
-    """The :meth:`Controller.state` of ``ctl`` whose runtime state is ``pack`` (copies).
+    """The ``Controller.state()`` of ``ctl`` whose runtime state is ``pack`` (copies).
 
-    The keys and shapes are those of the numpy controller (see
-    :meth:`receptance.control.controller.Controller.state`).
+    Parameters
+    ----------
+    ctl : Controller
+        The controller ``pack`` was packed from.
+    pack : ControllerPack
+        Its packed state after ``pack.calls`` calls.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The keys and shapes of the numpy controller
+        (:meth:`receptance.control.controller.Controller.state`).
     """
     n, m, calls = ctl.n, ctl.m, int(pack.calls)
     N, nz, par = 2 * n, int(pack.I[H_NZ]), calls & 1
@@ -623,6 +633,15 @@ def unpack_state(ctl: Any, pack: ControllerPack) -> dict[str, np.ndarray]:
 
 def pack_state(ctl: Any, pack: ControllerPack, state: dict[str, Any]) -> None:
     """Write a ``Controller.state()`` of ``ctl`` into ``pack`` (inverse of :func:`unpack_state`).
+
+    Parameters
+    ----------
+    ctl : Controller
+        The controller ``pack`` was packed from (its blocks map their state dicts).
+    pack : ControllerPack
+        Written in place, ``pack.calls`` included.
+    state : dict of str to ndarray
+        Keys and shapes of :meth:`receptance.control.controller.Controller.state`.
 
     Raises
     ------
