@@ -1,8 +1,8 @@
 """Benchmarks of the closed loop (not tests): ``python3 benchmarks/run.py [--quick]``.
 
 1. Test case I full scheme (continuous FSP at h = 0.01 s, UIO at Ts = 0.1 s, delay 5 s,
-   anti-chattering inverse), 300 s: :func:`receptance.simulation.simulate.simulate` (default engine,
-   after the specialised kernel of this structure was compiled once) against the same
+   anti-chattering inverse), 300 s: :func:`receptance.simulation.simulate.simulate` (default
+   engine, after the loop of this structure was compiled once) against the same
    loop written as a python-control discrete-time ``nlsys``. The nlsys is an independent,
    plain numpy implementation of the equations (plant ZOH step; input delay as a shift
    register in the nlsys state; FSP model, delay line and filter; UIO with its v history;
@@ -10,13 +10,13 @@
    does not call our runtime objects). The trajectories are compared first (must agree
    to 1e-9), then the wall-time ratio is printed. Both sides get prebuilt objects; ours
    is timed after warm-up runs (numba compilation is cached on disk, its one-off cost
-   is printed separately). The generic compiled kernel is timed beside it.
+   is printed separately). The interpreted rendering (``engine="numpy"``) is timed once.
 2. 1,000 Test case I scenarios (random true break points and model errors on M, C, K) in
-   one batch, 300 s: scenario-steps per second (recording every 1 s), default engine and
-   generic kernel, interleaved, best of 3 each.
+   one batch, 300 s: scenario-steps per second (recording every 1 s), default engine (the
+   loop with 4 scenarios side by side), best of 3.
 3. ``Controller.step`` latency for Test case III (Ts = 1 ms): median and 99th percentile,
-   for the compiled controller (the ``Controller`` default) and ``compiled=False`` (the
-   numpy blocks).
+   for the compiled controller (the ``Controller`` default: the controller's equations
+   rendered for numba) and ``compiled=False`` (the block objects' own numpy steps).
 
 All figures are measured in the same run on the same machine; the load average is
 printed first (other processes share the CPUs).
@@ -122,35 +122,28 @@ def _nlsys_case1(case, h: float, t_final: float):
     return sys_, x0
 
 
-def _best_interleaved(rounds: int, run):
-    """Best wall times of ``run("generic")`` and ``run("auto")``, alternated; last auto result."""
-    best = {"generic": np.inf, "auto": np.inf}
+def _best(rounds: int, run):
+    """Best wall time of ``rounds`` calls of ``run()`` and the last result."""
+    best = np.inf
     for _ in range(rounds):
-        for eng in best:
-            t0 = time.perf_counter()
-            r = run(eng)
-            best[eng] = min(best[eng], time.perf_counter() - t0)
-            if eng == "auto":
-                ours = r
-    return best, ours
+        t0 = time.perf_counter()
+        r = run()
+        best = min(best, time.perf_counter() - t0)
+    return best, r
 
 
 def bench_python_control(t_final: float) -> None:
     import control
 
     case = load_case("case1")
-    s = case["simulation"]
-    h = float(s["step"])
+    s = case.simulation
+    h = float(s.step)
     plant, ctl = build_plant(case), build_controller(case)
-    kw = dict(t_final=t_final, h=h, x0=s["x0"], xdot0=s["xdot0"], record_every=h)
+    kw = dict(t_final=t_final, h=h, x0=s.x0, xdot0=s.xdot0, record_every=h)
     t0 = time.perf_counter()
-    simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="generic")  # compile or load
-    t_generic_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="specialised")  # write, compile
-    t_spec_first = time.perf_counter() - t0
-    best, ours = _best_interleaved(5, lambda eng: simulate(plant, ctl, **kw, engine=eng))
-    simulate(plant, ctl, engine="numpy", **{**kw, "t_final": 1.0})  # compiles Controller.step
+    simulate(plant, ctl, **{**kw, "t_final": 1.0}, engine="compiled")  # write, compile or load
+    t_first = time.perf_counter() - t0
+    best, ours = _best(5, lambda: simulate(plant, ctl, **kw))
     t0 = time.perf_counter()
     ref_np = simulate(plant, ctl, engine="numpy", **kw)
     t_np = time.perf_counter() - t0
@@ -162,21 +155,20 @@ def bench_python_control(t_final: float) -> None:
     t_pc = time.perf_counter() - t0
     X = resp.states[:2].T
     err = float(np.max(np.abs(X - ours.x[:, 0, :])))
+    same = bool(np.array_equal(ref_np.x, ours.x))
     print(f"[1] Test case I full scheme, {t_final:g} s at h = {h} ({T.size - 1} steps), "
-          f"default engine ({ours.info['engine']}, {ours.info['kernel']} kernel): "
-          f"trajectories agree to {err:.2e} ({'OK' if err <= 1e-9 else 'MISMATCH'}; "
-          f"numpy engine vs compiled {np.max(np.abs(ref_np.x - ours.x)):.1e})")
-    print(f"    ours {best['auto'] * 1e3:.1f} ms (best of 5; generic kernel "
-          f"{best['generic'] * 1e3:.1f} ms), numpy engine {t_np:.3f} s, python-control "
-          f"nlsys {t_pc:.2f} s: ratio {t_pc / best['auto']:.0f}x (generic kernel "
-          f"{t_pc / best['generic']:.0f}x); one-off: generic kernel load/compile "
-          f"{t_generic_first:.2f} s, specialised kernel write/compile {t_spec_first:.2f} s")
+          f"default engine ({ours.info['engine']}): trajectories agree with the nlsys to "
+          f"{err:.2e} ({'OK' if err <= 1e-9 else 'MISMATCH'}); interpreted rendering "
+          f"{'bit for bit equal' if same else 'DIFFERS'}")
+    print(f"    ours {best * 1e3:.1f} ms (best of 5), interpreted {t_np:.3f} s, python-control "
+          f"nlsys {t_pc:.2f} s: ratio {t_pc / best:.0f}x; one-off write/compile or load "
+          f"{t_first:.2f} s")
 
 
 def bench_batch(scenarios: int, t_final: float) -> None:
     rng = np.random.default_rng(0)
     case = load_case("case1")
-    h = float(case["simulation"]["step"])
+    h = float(case.simulation.step)
     over = {
         "plant.dead_zone.right": rng.uniform(0.5, 1.3, (scenarios, 1)),
         "plant.dead_zone.left": rng.uniform(0.4, 1.1, (scenarios, 1)),
@@ -184,20 +176,18 @@ def bench_batch(scenarios: int, t_final: float) -> None:
         "simulation.model_error.alpha_C": rng.uniform(-0.05, 0.05, scenarios),
         "simulation.model_error.alpha_K": rng.uniform(-0.05, 0.05, scenarios),
     }
-    warm = {k: v[:8] for k, v in over.items()}  # 8+ scenarios: the side-by-side kernel
-    simulate_case(case, batch_overrides=warm, t_final=1.0, engine="generic")
-    t0 = time.perf_counter()
-    simulate_case(case, batch_overrides=warm, t_final=1.0, engine="specialised")
-    t_first = time.perf_counter() - t0
     steps = int(round(t_final / h))
-    best, ours = _best_interleaved(3, lambda eng: simulate_case(
-        case, batch_overrides=over, t_final=t_final, record_every=1.0, engine=eng))
-    rate = scenarios * steps / best["auto"]
+    t0 = time.perf_counter()  # the first run writes and compiles the 4-lane loop (or loads it)
+    simulate_case(case, batch_overrides=over, t_final=t_final, record_every=1.0)
+    t_first = time.perf_counter() - t0
+    best, ours = _best(3, lambda: simulate_case(
+        case, batch_overrides=over, t_final=t_final, record_every=1.0))
+    rate = scenarios * steps / best
     print(f"[2] {scenarios} Test case I scenarios x {steps} steps (default engine: "
-          f"{ours.info['kernel']} kernel, record every 1 s, {os.cpu_count()} threads): "
-          f"{best['auto']:.2f} s, {rate:.3g} scenario-steps/s (best of 3; generic kernel "
-          f"{scenarios * steps / best['generic']:.3g}; {int(ours.diverged.sum())} diverged; "
-          f"one-off write/compile {t_first:.1f} s)")
+          f"{ours.info['engine']}, record every 1 s, {os.cpu_count()} threads): "
+          f"{best:.2f} s, {rate:.3g} scenario-steps/s (best of 3; "
+          f"{int(ours.diverged.sum())} diverged; first run incl. write/compile or load "
+          f"{t_first:.1f} s)")
 
 
 def bench_latency(calls: int) -> None:

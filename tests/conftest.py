@@ -15,17 +15,12 @@ from hypothesis import settings  # noqa: E402
 
 # CI (CI=true) replays the same examples every run: a random new counterexample must not decide
 # whether a submission lands. Locally, hypothesis keeps exploring (and saves what it finds).
-# Generated kernels go to a folder of this test session only: which kernel a test runs must not
-# depend on what an earlier run left in the user's cache (nor may the suite write there).
-# (Set RECEPTANCE_KERNEL_CACHE yourself to keep compiled kernels between runs.)
-if "RECEPTANCE_KERNEL_CACHE" not in os.environ:
-    import atexit
-    import shutil
-    import tempfile
-
-    _KERNELS = tempfile.mkdtemp(prefix="receptance-test-kernels-")
-    os.environ["RECEPTANCE_KERNEL_CACHE"] = _KERNELS
-    atexit.register(shutil.rmtree, _KERNELS, ignore_errors=True)
+# Generated loops go to a folder of this checkout (``.cache/kernels``, ignored by git): the
+# suite neither reads nor writes the user's kernel cache, a fresh clone compiles from
+# scratch, and later runs in the same checkout reuse what numba compiled.
+# (Set RECEPTANCE_KERNEL_CACHE yourself to use another folder.)
+os.environ.setdefault("RECEPTANCE_KERNEL_CACHE",
+                      str(Path(__file__).resolve().parents[1] / ".cache" / "kernels"))
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 if os.environ.get("CI", "").lower() in ("1", "true", "yes"):

@@ -393,8 +393,8 @@ def simulate(
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     engine: Annotated[
-        str, typer.Option(help="auto | numpy | compiled | generic | specialised (the "
-                          "compiled kernels: docs/closed-loop.md).")
+        str, typer.Option(help="auto | numpy | compiled: the loop compiled by numba or run "
+                          "by Python, same numbers (docs/closed-loop.md).")
     ] = "auto",
     set_: SetOption = None,
 ) -> None:
@@ -426,7 +426,7 @@ def simulate(
         table.add_row(key, _short(value))
     con.print(table)
     kernel = result.info.get("kernel")
-    con.print(f"engine: {result.info['engine']}" + (f" ({kernel} kernel)" if kernel else ""))
+    con.print(f"engine: {result.info['engine']}" + (f" ({kernel} loop)" if kernel else ""))
     if written:
         con.print(f"wrote {len(written)} files to {out}")
 

@@ -1,18 +1,16 @@
-"""The controller packed into flat arrays and its compiled (numba) step.
+"""The controller packed into flat arrays: the state the rendered loop advances.
 
-Used by :class:`receptance.control.controller.Controller` (compiled ``step``) and by the
-simulation loop (:mod:`receptance.simulation.kernel`). The runtime blocks (continuous or
-discrete FSP, UIO / reference [15] / fixed break points, feedback, dead-zone inverse,
-excitation) are packed into flat arrays and stepped by ``numba.njit`` functions that do the
-same arithmetic, in the same order, as the numpy objects:
+The controller's equations are written once (:mod:`receptance.control.blocks`) and
+rendered for numba or the Python interpreter (:mod:`receptance.control.program` for
+``Controller.step``, :mod:`receptance.simulation.loop` for the closed loop); every
+rendering reads and writes this packing:
 
-- states are stored *scenario-last* (``(width, batch)``), so every inner loop runs over
-  the scenarios of a block and vectorises;
-- the controller state is rows of one array ``S`` (parameters in ``P``, layout in ``I``),
-  so the compiled blocks take three arrays and no reference counting happens in the
-  loops; :func:`ctl_step` is one :meth:`Controller.step` for a whole batch;
-- the linear predictor parts are stored as sparse (COO) matrices: a product skips only
-  exact zeros, so it equals the dense product term for term.
+- the state is rows of one array ``S`` of shape ``(rows, batch)`` (scenario-last), the
+  parameters one array ``P``, the layout (offsets, sizes, block kinds) one array ``I``;
+- the model state and the filter state are double-buffered by the parity of the call
+  number (the new state is written beside the one it is computed from);
+- the linear predictor parts are stored as sparse (COO) row-major entries: a rendering
+  writes one term per stored entry, so a product skips only exact zeros.
 
 :func:`pack_controller` uses only the public protocol of the blocks: each block's class
 says how it packs (``kernel_kind``: predictors ``"none"``, ``"continuous_fsp"``,
@@ -28,13 +26,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from receptance.errors import SimulationError
 
-__all__ = ["ESTIMATOR_KINDS", "PREDICTOR_KINDS", "ControllerPack", "ctl_call", "ctl_step",
-           "kernel_kind", "pack_controller", "pack_state", "unpack_state", "write_back"]
+__all__ = ["ESTIMATOR_KINDS", "PREDICTOR_KINDS", "ControllerPack", "kernel_kind",
+           "pack_controller", "pack_state", "unpack_state", "write_back"]
 
 
 # predictor kinds
@@ -48,310 +45,12 @@ E_NONE, E_FIXED, E_UIO, E_REF15 = 0, 1, 2, 3
 # =============================================================================
 # I[0:HEADER] holds sizes and offsets: rows of the state S (scenario-last, (rows, B)),
 # offsets into the parameters P (1-D) and into I itself (the COO indices).
-(H_N, H_M, H_RATIO, H_PKIND, H_EKIND, H_MODE, H_PROJECT, H_D, H_NH, H_NZ, H_NLU, H_NT,
+(H_N, H_M, H_RATIO, H_PKIND, H_EKIND, H_MODE, H_PROJECT, H_D, H_NH, H_NZ, H_NLU,
  H_ROWS, H_COLS, H_PTR, H_FIRST,
- S_HV, S_HU, S_HXF, S_HXDF, S_PR, S_XHAT, S_XN, S_LINE, S_E, S_Z, S_ZN, S_LU, S_LTMP,
- S_R, S_L, S_OM, S_AR, S_AL, S_VH, S_XIP, S_TA, S_TB, S_MEAS, S_UBAR,
+ S_HV, S_HU, S_HXF, S_HXDF, S_XHAT, S_LINE, S_Z, S_LU,
+ S_R, S_L, S_OM, S_AR, S_AL, S_VH, S_XIP, S_UBAR,
  P_FT, P_GT, P_AD, P_BD, P_PINVT, P_PADT, P_KR, P_KL, P_VALS, P_BETA, P_SIGN,
- HEADER) = range(52)
-
-
-# =============================================================================
-# compiled blocks
-# =============================================================================
-# Every inner loop runs over the scenarios b of a block with unsigned indices (no
-# wraparound checks, so it vectorises). The state is rows of one array S, the parameters
-# one array P, the layout one array I: the inlined blocks pass three arrays (no
-# reference counting inside the loops) and take no views.
-@nb.njit(cache=True, inline="always")
-def _coo(S, P, I, q0, q1, src, dst, b0, b1, assign):  # pragma: no cover - compiled
-    """``S[dst + r] (+)= sum_c M[r, c] S[src + c]`` over the COO entries ``q0:q1``.
-
-    Entries are row-major and every row has one (``assign``: the first entry of a row
-    sets it, so no zeroing pass is needed; otherwise every entry accumulates).
-    """
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    oR, oC, oV, oF = I[H_ROWS], I[H_COLS], I[P_VALS], I[H_FIRST]
-    if b1 - b0 == 1:  # one scenario: accumulate each row in a register (same order)
-        q = q0
-        while q < q1:
-            r = I[oR + q]
-            acc = 0.0 if assign else S[nb.uint64(dst + r), ub0]
-            if assign:
-                acc = P[oV + q] * S[nb.uint64(src + I[oC + q]), ub0]
-                q += 1
-            while q < q1 and I[oR + q] == r:
-                acc += P[oV + q] * S[nb.uint64(src + I[oC + q]), ub0]
-                q += 1
-            S[nb.uint64(dst + r), ub0] = acc
-        return
-    for q in range(q0, q1):
-        a = P[oV + q]
-        r = nb.uint64(dst + I[oR + q])
-        c = nb.uint64(src + I[oC + q])
-        if assign and I[oF + q]:
-            for b in range(ub0, ub1):
-                S[r, b] = a * S[c, b]
-        else:
-            for b in range(ub0, ub1):
-                S[r, b] += a * S[c, b]
-
-
-@nb.njit(cache=True, inline="always")
-def _mat(S, P, o, rows, cols, trans, src, dst, b0, b1, acc):  # pragma: no cover - compiled
-    """``S[dst + i] (+)= sum_j M[i, j] S[src + j]`` in order of ``j``.
-
-    ``M`` is ``P[o:]`` as ``(rows, cols)`` row-major, or its transpose when ``trans`` (then
-    it is stored ``(cols, rows)``, as ``src @ MT`` in numpy). ``acc``: add to ``dst``.
-    """
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    if b1 - b0 == 1:  # one scenario: accumulate in a register (same order)
-        for i in range(rows):
-            di = nb.uint64(dst + i)
-            a0 = P[o + i] if trans else P[o + i * cols]
-            t = a0 * S[nb.uint64(src), ub0]
-            if acc:
-                t = S[di, ub0] + t
-            for j in range(1, cols):
-                a = P[o + j * rows + i] if trans else P[o + i * cols + j]
-                t += a * S[nb.uint64(src + j), ub0]
-            S[di, ub0] = t
-        return
-    for i in range(rows):
-        di = nb.uint64(dst + i)
-        for j in range(cols):
-            a = P[o + j * rows + i] if trans else P[o + i * cols + j]
-            sj = nb.uint64(src + j)
-            if j == 0 and not acc:
-                for b in range(ub0, ub1):
-                    S[di, b] = a * S[sj, b]
-            else:
-                for b in range(ub0, ub1):
-                    S[di, b] += a * S[sj, b]
-
-
-@nb.njit(cache=True, inline="always")
-def _zero(S, o, rows, b0, b1):  # pragma: no cover - compiled
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    if b1 - b0 == 1:  # one scenario: one loop over the rows (no per-row loops)
-        for i in range(rows):
-            S[nb.uint64(o + i), ub0] = 0.0
-        return
-    for i in range(rows):
-        oi = nb.uint64(o + i)
-        for b in range(ub0, ub1):
-            S[oi, b] = 0.0
-
-
-@nb.njit(cache=True, inline="always")
-def _addrows(S, dst, a, c, rows, b0, b1):  # pragma: no cover - compiled
-    """``S[dst + i] = S[a + i] + S[c + i]``."""
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    if b1 - b0 == 1:
-        for i in range(rows):
-            S[nb.uint64(dst + i), ub0] = S[nb.uint64(a + i), ub0] + S[nb.uint64(c + i), ub0]
-        return
-    for i in range(rows):
-        di, ai, ci = nb.uint64(dst + i), nb.uint64(a + i), nb.uint64(c + i)
-        for b in range(ub0, ub1):
-            S[di, b] = S[ai, b] + S[ci, b]
-
-
-@nb.njit(cache=True, inline="always")
-def _copyrows(S, dst, src, rows, b0, b1):  # pragma: no cover - compiled
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    if b1 - b0 == 1:
-        for i in range(rows):
-            S[nb.uint64(dst + i), ub0] = S[nb.uint64(src + i), ub0]
-        return
-    for i in range(rows):
-        di, si = nb.uint64(dst + i), nb.uint64(src + i)
-        for b in range(ub0, ub1):
-            S[di, b] = S[si, b]
-
-
-@nb.njit(cache=True, nogil=True)
-def ctl_call(S, P, I, b0, b1, k, exc):  # pragma: no cover - compiled
-    """Controller call number ``k`` for scenarios ``b0:b1`` (``Controller.step``).
-
-    Reads the measurement ``[x; x']`` from rows ``S_MEAS`` and the measured dead-zone
-    output (reference [15]) from rows ``S_UBAR``; ``exc`` is the excitation of this
-    sample (0 when none). Leaves the held ``v``, ``u_hat``, ``x_f``, ``x_f'`` in rows
-    ``S_HV``, ``S_HU``, ``S_HXF``, ``S_HXDF``.
-    """
-    ub0, ub1 = nb.uint64(b0), nb.uint64(b1)
-    n, m = I[H_N], I[H_M]
-    N = 2 * n
-    pkind, ekind = I[H_PKIND], I[H_EKIND]
-    ptr = I[H_PTR]
-    pA, pB, pC, pD, pG = I[ptr], I[ptr + 1], I[ptr + 2], I[ptr + 3], I[ptr + 4]
-    pE = I[ptr + 5]
-    nz = I[H_NZ]
-    o_pr, o_meas, o_e, o_lt, o_lu = I[S_PR], I[S_MEAS], I[S_E], I[S_LTMP], I[S_LU]
-    o_line = I[S_LINE]
-    # double buffers by the parity of k: the state now, and the next one
-    o_z, o_zn = I[S_Z] + (k & 1) * nz, I[S_Z] + ((k + 1) & 1) * nz
-    o_xhat, o_xn = I[S_XHAT] + (k & 1) * N, I[S_XHAT] + ((k + 1) & 1) * N
-    # COO blocks: A = pA:pB, B = pB:pC, C = pC:pD, D = pD:pG, FOH offset G1 = pG:pE
-    # ---------------------------------------------------------------- predict
-    if pkind == P_NONE:
-        _copyrows(S, o_pr, o_meas, N, b0, b1)
-    elif pkind == P_CFSP:
-        slot = o_line + (k % I[H_D]) * N
-        if b1 - b0 == 1:
-            for i in range(N):
-                S[nb.uint64(o_e + i), ub0] = (S[nb.uint64(o_meas + i), ub0]
-                                              - S[nb.uint64(slot + i), ub0])
-        else:
-            for i in range(N):
-                ei, mi, li = nb.uint64(o_e + i), nb.uint64(o_meas + i), nb.uint64(slot + i)
-                for b in range(ub0, ub1):
-                    S[ei, b] = S[mi, b] - S[li, b]
-        if k == 0 and pE > pG:  # FOH filter: start from zero continuous state
-            _coo(S, P, I, pG, pE, o_e, o_lt, b0, b1, True)
-            for i in range(nz):
-                zi, ti = nb.uint64(o_z + i), nb.uint64(o_lt + i)
-                for b in range(ub0, ub1):
-                    S[zi, b] = 0.0 - S[ti, b]
-        if pG > pA:  # a filter phi: C z + D e
-            _coo(S, P, I, pC, pD, o_z, o_pr, b0, b1, True)
-            _coo(S, P, I, pD, pG, o_e, o_pr, b0, b1, False)
-        else:
-            _copyrows(S, o_pr, o_e, N, b0, b1)
-        _addrows(S, o_pr, o_pr, o_xhat, N, b0, b1)
-    else:  # a discrete LTI predictor with inputs [v; xi] (no feedthrough of v)
-        _copyrows(S, o_lu + m, o_meas, N, b0, b1)
-        _coo(S, P, I, pC, pD, o_z, o_pr, b0, b1, True)
-        _coo(S, P, I, pD, pG, o_lu, o_pr, b0, b1, False)
-    # ---------------------------------------------------------- sample instant
-    ratio = I[H_RATIO]
-    o_hv, o_hu = I[S_HV], I[S_HU]
-    if k % ratio == 0:
-        s = k // ratio
-        o_r, o_l, o_om, o_ar, o_al = I[S_R], I[S_L], I[S_OM], I[S_AR], I[S_AL]
-        o_vh, o_ta, o_tb = I[S_VH], I[S_TA], I[S_TB]
-        project = I[H_PROJECT]
-        if ekind == E_UIO:
-            pos = o_vh + (s % I[H_NH]) * m
-            o_xip = I[S_XIP]
-            if s > 0:
-                # omega = Bd^+ xi[k] - (Bd^+ Ad) xi[k-1] - v[k-d-1]
-                _mat(S, P, I[P_PINVT], m, N, True, o_meas, o_ta, b0, b1, False)
-                _mat(S, P, I[P_PADT], m, N, True, o_xip, o_tb, b0, b1, False)
-                sign = P[I[P_SIGN]]
-                for i in range(m):
-                    kr = P[I[P_KR] + i]
-                    kl = P[I[P_KL] + i]
-                    vi, ai, ci = nb.uint64(pos + i), nb.uint64(o_ta + i), nb.uint64(o_tb + i)
-                    oi, ri, li = nb.uint64(o_om + i), nb.uint64(o_r + i), nb.uint64(o_l + i)
-                    fri, fli = nb.uint64(o_ar + i), nb.uint64(o_al + i)
-                    for b in range(ub0, ub1):
-                        vd = S[vi, b]
-                        w = S[ai, b] - S[ci, b]
-                        w = w - sign * vd
-                        S[oi, b] = w
-                        fr = 1.0 if vd > 0.0 else 0.0
-                        fl = 1.0 if vd < 0.0 else 0.0
-                        S[fri, b] = fr
-                        S[fli, b] = fl
-                        rr = S[ri, b] - kr * (w * fr)
-                        ll = S[li, b] + kl * (w * fl)
-                        if project:
-                            if rr < 0.0:
-                                rr = 0.0
-                            if ll < 0.0:
-                                ll = 0.0
-                        S[ri, b] = rr
-                        S[li, b] = ll
-            _copyrows(S, o_xip, o_meas, N, b0, b1)
-        elif ekind == E_REF15:
-            o_ub = I[S_UBAR]
-            for i in range(m):
-                kr = P[I[P_KR] + i]
-                kl = P[I[P_KL] + i]
-                for b in range(ub0, ub1):
-                    vp = S[o_vh + i, b]
-                    ee = S[o_ub + i, b] - vp
-                    S[o_om + i, b] = ee
-                    rr = S[o_r + i, b]
-                    ll = S[o_l + i, b]
-                    S[o_ar + i, b] = 1.0 if vp > 0.0 else 0.0
-                    S[o_al + i, b] = 1.0 if vp < 0.0 else 0.0
-                    if vp > 0.0:
-                        rr = rr - kr * ee
-                    if vp < 0.0:
-                        ll = ll + kl * ee
-                    if project:
-                        if rr < 0.0:
-                            rr = 0.0
-                        if ll < 0.0:
-                            ll = 0.0
-                    S[o_r + i, b] = rr
-                    S[o_l + i, b] = ll
-        # feedback v = F x_f' + G x_f (+ excitation) and the dead-zone inverse
-        _mat(S, P, I[P_FT], m, n, True, o_pr + n, o_ta, b0, b1, False)
-        _mat(S, P, I[P_GT], m, n, True, o_pr, o_tb, b0, b1, False)
-        mode = I[H_MODE]
-        beta = P[I[P_BETA]]
-        for i in range(m):
-            ai, ci = nb.uint64(o_ta + i), nb.uint64(o_tb + i)
-            vi, ui = nb.uint64(o_hv + i), nb.uint64(o_hu + i)
-            ri, li = nb.uint64(o_r + i), nb.uint64(o_l + i)
-            for b in range(ub0, ub1):
-                vv = S[ai, b] + S[ci, b]
-                vv = vv + exc
-                S[vi, b] = vv
-                rr = S[ri, b]
-                ll = S[li, b]
-                if mode == 0:
-                    sat = beta * vv
-                    if sat < -ll:
-                        sat = -ll
-                    if sat > rr:
-                        sat = rr
-                    S[ui, b] = vv + sat
-                elif mode == 1:
-                    S[ui, b] = vv + (rr if vv > 0.0 else 0.0) - (ll if vv < 0.0 else 0.0)
-                else:
-                    S[ui, b] = vv
-        if ekind == E_UIO:
-            _copyrows(S, o_vh + (s % I[H_NH]) * m, o_hv, m, b0, b1)
-        elif ekind == E_REF15:
-            _copyrows(S, o_vh, o_hv, m, b0, b1)
-        _copyrows(S, I[S_HXF], o_pr, n, b0, b1)
-        _copyrows(S, I[S_HXDF], o_pr + n, n, b0, b1)
-    # ----------------------------------------------------------------- update
-    # (A z) + (B e) accumulated in place equals numpy's two products summed when each row
-    # of B has one entry (the filters and m = 1); otherwise it differs by rounding only
-    if pkind == P_CFSP:
-        if pG > pA:  # z <- A z + B e
-            _coo(S, P, I, pA, pB, o_z, o_zn, b0, b1, True)
-            _coo(S, P, I, pB, pC, o_e, o_zn, b0, b1, False)
-        _copyrows(S, o_line + (k % I[H_D]) * N, o_xhat, N, b0, b1)
-        _mat(S, P, I[P_AD], N, N, False, o_xhat, o_xn, b0, b1, False)
-        _mat(S, P, I[P_BD], N, m, False, o_hv, o_xn, b0, b1, True)
-    elif pkind == P_LTI:
-        _copyrows(S, o_lu, o_hv, m, b0, b1)
-        _coo(S, P, I, pA, pB, o_z, o_zn, b0, b1, True)
-        _coo(S, P, I, pB, pC, o_lu, o_zn, b0, b1, False)
-
-
-@nb.njit(cache=True, nogil=True)
-def ctl_step(S, P, I, k, exc, x, xdot, ubar, u):  # pragma: no cover - compiled
-    """One ``Controller.step`` for the whole batch: (batch, n) inputs, ``u`` (batch, m) out."""
-    B = S.shape[1]
-    n, m = I[H_N], I[H_M]
-    o_meas, o_ub, o_hu = I[S_MEAS], I[S_UBAR], I[S_HU]
-    for b in range(B):
-        for i in range(n):
-            S[o_meas + i, b] = x[b, i]
-            S[o_meas + n + i, b] = xdot[b, i]
-        for i in range(ubar.shape[1]):
-            S[o_ub + i, b] = ubar[b, i]
-    ctl_call(S, P, I, 0, B, k, exc)
-    for b in range(B):
-        for i in range(m):
-            u[b, i] = S[o_hu + i, b]
+ HEADER) = range(43)
 
 
 # =============================================================================
@@ -538,17 +237,15 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
         return None
     pk = ControllerPack(B)
     nz, nlu, d = parts["nz"], parts["nlu"], parts["d"]
-    nt = max(N, m, nz)
     pk._I[H_N], pk._I[H_M], pk._I[H_RATIO] = n, m, int(ctl.ratio)
     pk._I[H_PKIND], pk._I[H_EKIND] = parts["pkind"], ekind
     pk._I[H_MODE] = {"smooth": 0, "exact": 1, "none": 2}[ctl.inverse]
     pk._I[H_PROJECT], pk._I[H_D], pk._I[H_NH] = project, d, nh
-    pk._I[H_NZ], pk._I[H_NLU], pk._I[H_NT] = nz, nlu, nt
-    for field, count in ((S_HV, m), (S_HU, m), (S_HXF, n), (S_HXDF, n), (S_PR, N),
-                         (S_XHAT, 2 * N), (S_XN, 0), (S_LINE, d * N), (S_E, N), (S_Z, 2 * nz),
-                         (S_ZN, 0), (S_LU, nlu), (S_LTMP, nt), (S_R, m), (S_L, m),
+    pk._I[H_NZ], pk._I[H_NLU] = nz, nlu
+    for field, count in ((S_HV, m), (S_HU, m), (S_HXF, n), (S_HXDF, n), (S_XHAT, 2 * N),
+                         (S_LINE, d * N), (S_Z, 2 * nz), (S_LU, nlu), (S_R, m), (S_L, m),
                          (S_OM, m), (S_AR, m), (S_AL, m), (S_VH, nh * m), (S_XIP, N),
-                         (S_TA, nt), (S_TB, nt), (S_MEAS, N), (S_UBAR, m)):
+                         (S_UBAR, m)):
         pk._rows(field, count)
     rows, cols, vals, ptr = _coo_parts(parts["coo"])
     first = np.ones(rows.size, dtype=np.int64)

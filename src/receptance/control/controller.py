@@ -81,8 +81,10 @@ class Controller:
     compiled : bool, optional
         ``True`` (the default): when the kernel knows every block, one compiled call per
         :meth:`step` runs the predictor, the estimator, the feedback and the inverse on
-        packed arrays (:func:`receptance.control.compiled.ctl_step`, the blocks of the
-        compiled simulation loop, same numbers as the numpy blocks to rounding). The
+        packed arrays (:mod:`receptance.control.program`: the controller's equations of
+        :mod:`receptance.control.blocks`, the same description the simulation loop runs,
+        compiled by numba once per structure; same numbers as the numpy blocks to
+        rounding). The
         kernel knows a block whose class declares a ``kernel_kind``: :class:`NoPredictor
         <receptance.control.predictor.NoPredictor>`, ``ContinuousFSP``, ``DiscreteFSP``,
         :class:`UIOEstimator`, :class:`Reference15Estimator`, :class:`FixedBreakPoints`
@@ -178,6 +180,7 @@ class Controller:
         self._kind = getattr(estimator, "kind", "none")
         self.compiled = True if compiled is None else bool(compiled)
         self._pack: Any = None
+        self._program: Any = None
         self.reset(1 if estimator is None else estimator.right.shape[0])
 
     # ---------------------------------------------------------------- runtime
@@ -204,6 +207,7 @@ class Controller:
 
             self._pack = compiled.pack_controller(self, batch)
             self._noubar = np.zeros((batch, 0))
+        self._program = None  # the rendered step (cached per structure, see program.py)
 
     @property
     def needs_ubar(self) -> bool:
@@ -255,7 +259,6 @@ class Controller:
 
     def _step_packed(self, k: int, x: Any, xdot: Any, ubar: Any) -> np.ndarray:
         """:meth:`step` as one compiled call on the packed state."""
-        from receptance.control import compiled
 
         B, n, m = self.batch, self.n, self.m
         x = np.ascontiguousarray(x, dtype=float)
@@ -284,8 +287,13 @@ class Controller:
         else:
             ubar = self._noubar
         pk = self._pack
+        if self._program is None:  # rendered (and compiled, once per structure) on first use
+            from receptance.control import program
+
+            self._program = (program.controller_step(pk, compiled=True)
+                             or program.controller_step(pk, compiled=False))
         u = np.empty((B, m))
-        compiled.ctl_step(pk.S, pk.P, pk.I, k, exc, x, xdot, ubar, u)
+        self._program(pk.S, pk.P, pk.I, k, exc, x, xdot, ubar, u)
         self._k = k + 1
         pk.calls = k + 1
         return u

@@ -16,11 +16,10 @@ for each base step ``h`` (time ``t = j h``)
 4. the plant is stepped exactly by its ZOH matrices (``expm`` of the augmented matrix):
    the input is constant over each base step, so no integration error is made.
 
-By default (``engine="auto"``) the whole loop runs in the compiled kernel of
-:mod:`receptance.simulation.kernel` (the controller's blocks packed into flat arrays, blocks of
-scenarios in parallel threads) whenever it knows every block; it gives the numbers of
-the step-by-step numpy loop (``engine="numpy"``, which calls ``controller.step``) to
-rounding, including divergence handling and the recorded arrays.
+The loop is written once (:mod:`receptance.simulation.loop`, the controller's equations in
+:mod:`receptance.control.blocks`) and runs compiled by numba or interpreted by Python
+(``engine``), with the same numbers, including divergence handling and the recorded
+arrays.
 
 ``method="reference"`` integrates the plant with :func:`scipy.integrate.solve_ivp`
 (RK45, tight tolerances) between base steps instead, to validate the exact stepping.
@@ -307,7 +306,7 @@ def simulate(
     divergence_limit: float = 1e6,
     progress: bool = False,
     info: dict[str, Any] | None = None,
-    engine: Literal["auto", "numpy", "compiled", "generic", "specialised"] = "auto",
+    engine: Literal["auto", "numpy", "compiled", "specialised"] = "auto",
 ) -> Result:
     """Run the closed loop of ``plant`` and ``controller`` for every scenario.
 
@@ -342,20 +341,18 @@ def simulate(
         Show a rich progress bar.
     info : dict, optional
         Stored in :attr:`Result.info`.
-    engine : {"auto", "numpy", "compiled", "generic", "specialised"}
-        ``"compiled"``: the whole loop in one compiled kernel, parallel over the
-        scenarios, with the same numbers as the numpy loop (to rounding); it runs a
-        :class:`~receptance.control.controller.Controller` whose blocks it knows
-        (continuous/discrete FSP or none; UIO, reference [15], fixed or no break points),
-        ``method="exact"`` and no disturbance callables. Two compiled kernels give the
-        same numbers bit for bit: the generic one (:mod:`receptance.simulation.kernel`) and one
-        written out for the controller's structure (:mod:`receptance.simulation.kernel_gen`, 2-5x
-        faster, compiled once per structure in seconds and cached on disk). The
-        specialised kernel runs when it is already compiled or the run is long (at least
-        ``kernel_gen.SPECIALISE_MIN_WORK`` scenario-steps); ``"specialised"`` and
-        ``"generic"`` ask for one. ``"numpy"``: the step-by-step loop that calls
-        ``controller.step``. ``"auto"`` (default): compiled when supported.
-        :attr:`Result.info` ``["engine"]`` and ``["kernel"]`` say which ran.
+    engine : {"auto", "numpy", "compiled", "specialised"}
+        Which rendering of the loop (:mod:`receptance.simulation.loop`, one description
+        of every equation) runs; all give the same numbers. ``"compiled"`` (alias
+        ``"specialised"``): numba, written out for the controller's structure, compiled
+        once per structure (seconds) and cached on disk, parallel over scenarios; it runs
+        a :class:`~receptance.control.controller.Controller` whose blocks it knows and
+        ``method="exact"``. ``"numpy"``: the same statements run by Python (per scenario,
+        or on numpy vectors for 8 or more scenarios); it also runs any controller object
+        with ``reset``/``step`` and ``method="reference"``. ``"auto"`` (default):
+        compiled when the structure is compiled already or the run has at least
+        :data:`AUTO_COMPILE_WORK` scenario-steps, else numpy. :attr:`Result.info`
+        ``["engine"]`` says which ran.
 
     Returns
     -------
@@ -369,10 +366,9 @@ def simulate(
         raise SimulationError(f"t_final must be > 0 s, got {t_final}")
     if method not in ("exact", "reference"):
         raise SimulationError(f"method must be 'exact' or 'reference', got {method!r}")
-    if engine not in ("auto", "numpy", "compiled", "generic", "specialised"):
+    if engine not in ("auto", "numpy", "compiled", "specialised"):
         raise SimulationError(
-            "engine must be 'auto', 'numpy', 'compiled', 'generic' or 'specialised', "
-            f"got {engine!r}")
+            f"engine must be 'auto', 'numpy' or 'compiled' ('specialised'), got {engine!r}")
     steps_of(controller.Ts, h, "the controller sample time Ts")
     c_steps = steps_of(controller.dt, h, "the controller period")
     if c_steps < 1:
@@ -400,311 +396,293 @@ def simulate(
 
     # true plant
     Ad, Bd = plant.zoh(h, B)
-    shared = not plant.varies
-    AdT = np.ascontiguousarray(Ad[0].T)
-    BuT = np.ascontiguousarray(Bd[0][:, :m].T)
-    BdistT = np.ascontiguousarray(Bd[0][:, m:].T)
     tau_true = plant.true_delay(B)
-    D = np.rint(tau_true / h).astype(int)
+    D = np.rint(tau_true / h).astype(np.int64)
     right = np.ascontiguousarray(np.broadcast_to(plant.right, (B, m)))
     left = np.ascontiguousarray(np.broadcast_to(plant.left, (B, m)))
-    L = int(D.max()) + 1
-    line = np.zeros((L, B, m))
-    rows = np.arange(B)
-
     xi = np.empty((B, N))
     xi[:, :n] = np.broadcast_to(x0, (B, n))
     xi[:, n:] = np.broadcast_to(xdot0, (B, n))
-    scale = max(1.0, float(np.max(np.abs(xi))))
-    limit = divergence_limit * scale
+    limit = divergence_limit * max(1.0, float(np.max(np.abs(xi))))
 
     controller.reset(B)
-    pack = None
-    if engine != "numpy":
-        why = _compiled_unsupported(controller, method, input_disturbance, output_disturbance)
-        if why is None:
-            from receptance.control import compiled
-
-            pack = controller.pack or compiled.pack_controller(controller, B)
-            if pack is None:
-                why = "a controller block the kernel does not know"
-        if why is not None and engine in ("compiled", "generic", "specialised"):
-            raise SimulationError(f"engine={engine!r} cannot run this loop: {why}; "
-                                  "use engine='numpy' or 'auto'")
-    if pack is not None:
-        return _simulate_compiled(
-            pack, controller, Ad=Ad, Bd=Bd, shared=shared, D=D, right=right, left=left,
-            xi=xi, limit=limit, noise=noise, t_final=t_final, h=h, c_steps=c_steps,
-            rec_steps=rec_steps, total=total, n_rec=n_rec, has_dead_zone=plant.has_dead_zone,
-            progress=progress, info={"engine": "compiled", "method": method, **(info or {})},
-            kernel_choice={"generic": "generic", "specialised": "specialised"}.get(
-                engine, "auto"),
-        )
-
-    noise_vals = None
-    noise_steps = 1
-    if noise is not None and noise.power > 0:
-        n_noise = int(np.floor(t_final / noise.sample_time + _WHOLE)) + 1
-        noise_vals = noise.samples(n_noise, N, B)
-        noise_steps = noise.sample_time / h
-
-    rec = {k: np.zeros((n_rec, B, w)) for k, w in (
-        ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
-        ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
-    t_rec = np.arange(n_rec) * rec_steps * h
-    diverged = np.zeros(B, dtype=bool)
-    diverged_at = np.full(B, np.nan)
-    u_hat = np.zeros((B, m))
-    ubar_act = np.zeros((B, m))
-    needs_ubar = getattr(controller, "needs_ubar", False)
-
-    ref_fun = None
-    if method == "reference":
-        from scipy.integrate import solve_ivp
-
-        conts = [plant.continuous(b if plant.varies else 0) for b in range(B)]
-
-        def ref_fun(xi_now: np.ndarray, u_in: np.ndarray, d_in: np.ndarray) -> np.ndarray:
-            out = np.empty_like(xi_now)
-            for b in range(B):
-                A, Bu = conts[b]
-                f = Bu @ np.concatenate([u_in[b], d_in[b]])
-                sol = solve_ivp(lambda _t, y, A=A, f=f: A @ y + f, (0.0, h), xi_now[b],
-                                method="RK45", rtol=1e-11, atol=1e-13)
-                out[b] = sol.y[:, -1]
-            return out
-
-    bar = None
-    if progress:
-        from rich.progress import Progress
-
-        bar = Progress(transient=True)
-        bar.start()
-        task = bar.add_task("simulating", total=total)
-
-    zeros_d = np.zeros((B, n))
-    k_rec = 0
-    j_end = total
-    try:
-        for j in range(total + 1):
-            t = j * h
-            # ---- sensors
-            meas = xi
-            if noise_vals is not None:
-                meas = xi + noise_vals[min(int(j / noise_steps + _WHOLE), len(noise_vals) - 1)]
-            if output_disturbance is not None:
-                meas = meas + _signal(output_disturbance, t, B, N, "output_disturbance")
-            # ---- controller
-            if j % c_steps == 0:
-                u = controller.step(meas[:, :n], meas[:, n:], ubar_act if needs_ubar else None)
-                if not np.all(np.isfinite(u)):
-                    u = np.where(np.isfinite(u), u, 0.0)
-                u_hat = u
-                ubar_act = u_hat - np.minimum(np.maximum(u_hat, -left), right)
-            # ---- record
-            if j % rec_steps == 0:
-                _record(rec, k_rec, xi, controller, u_hat, ubar_act, n)
-                k_rec += 1
-            if j == total:
-                break
-            # ---- delay line and plant
-            pos = j % L
-            line[pos] = ubar_act
-            applied = line[(pos - D) % L, rows]
-            dist = _signal(input_disturbance, t, B, n, "input_disturbance")
-            if ref_fun is not None:
-                xi_new = ref_fun(xi, applied, zeros_d if dist is None else dist)
-            elif shared:
-                xi_new = xi @ AdT
-                xi_new += applied @ BuT
-                if dist is not None:
-                    xi_new += dist @ BdistT
-            else:
-                xi_new = np.einsum("bij,bj->bi", Ad, xi)
-                xi_new += np.einsum("bij,bj->bi", Bd[:, :, :m], applied)
-                if dist is not None:
-                    xi_new += np.einsum("bij,bj->bi", Bd[:, :, m:], dist)
-            bad = ~np.all(np.abs(xi_new) <= limit, axis=1)  # catches NaN too
-            if diverged.any():
-                xi_new[diverged] = xi[diverged]
-            newly = bad & ~diverged
-            if newly.any():
-                diverged_at[newly] = t + h
-                diverged |= newly
-                xi_new[newly] = xi[newly]
-                if diverged.all():
-                    j_end = j + 1
-                    break
-            xi = xi_new
-            if bar is not None and j % 1000 == 0:
-                bar.update(task, completed=j)
-    finally:
-        if bar is not None:
-            bar.stop()
-    if diverged.all() and j_end < total:
-        # the run stops: keep what was recorded up to the divergence
-        pass
-    rec = {k: v[:k_rec] for k, v in rec.items()}
-    return Result(
-        t=t_rec[:k_rec],
-        true_right=right.copy() if plant.has_dead_zone else np.zeros((B, m)),
-        true_left=left.copy() if plant.has_dead_zone else np.zeros((B, m)),
-        diverged=diverged,
-        diverged_at=diverged_at,
-        h=float(h),
-        Ts=float(controller.Ts),
-        delay_steps=D,
-        info={"engine": "numpy", "method": method, **(info or {})},
-        **rec,
-    )
+    pack = _pack_of(controller, B)
+    if pack is None and engine in ("compiled", "specialised"):
+        raise SimulationError(
+            f"engine={engine!r} cannot run this loop: the controller is a "
+            f"{type(controller).__name__} whose blocks the compiled loop does not know; "
+            "use engine='numpy' or 'auto'")
+    if method == "reference" and engine in ("compiled", "specialised"):
+        raise SimulationError(f"engine={engine!r} cannot run method='reference' (solve_ivp "
+                              "steps the plant); use engine='numpy' or 'auto'")
+    run = _Run(plant, controller, pack, Ad=Ad, Bd=Bd, D=D, right=right, left=left, xi=xi,
+               h=h, total=total, c_steps=c_steps, rec_steps=rec_steps, n_rec=n_rec,
+               t_final=t_final, noise=noise, input_disturbance=input_disturbance,
+               output_disturbance=output_disturbance, method=method)
+    loop = run.choose(engine)
+    out = run.go(loop, limit, progress)
+    out.info.update({"method": method, **(info or {})})
+    return out
 
 
-def _record(rec: dict[str, np.ndarray], k: int, xi: np.ndarray, controller: Any,
-            u_hat: np.ndarray, ubar: np.ndarray, n: int) -> None:
-    rec["x"][k] = xi[:, :n]
-    rec["xdot"][k] = xi[:, n:]
-    rec["v"][k] = controller.v
-    rec["u_hat"][k] = u_hat
-    rec["u_bar"][k] = ubar
-    xf, xdf = controller.predicted_state
-    rec["x_f"][k] = xf
-    rec["xdot_f"][k] = xdf
-    est = controller.estimates
-    if est is not None:
-        rec["right"][k] = est[0]
-        rec["left"][k] = est[1]
-    om = controller.omega
-    if om is not None:
-        rec["omega"][k] = om
-
-
-def _compiled_unsupported(controller: Any, method: str, input_disturbance: Any,
-                          output_disturbance: Any) -> str | None:
-    """Why the compiled kernel cannot run this loop (``None`` when it can)."""
+def _pack_of(controller: Any, batch: int) -> Any:
+    """The packed state of a :class:`Controller` whose blocks the loop knows, else ``None``."""
+    from receptance.control import compiled
     from receptance.control.controller import Controller
 
     if type(controller) is not Controller:
-        return f"the controller is a {type(controller).__name__}, not a Controller"
-    if method != "exact":
-        return f"method={method!r}"
-    if input_disturbance is not None or output_disturbance is not None:
-        return "disturbance callables"
-    return None
+        return None
+    return controller.pack or compiled.pack_controller(controller, batch)
 
 
-def _simulate_compiled(pack: Any, controller: Any, *, Ad: np.ndarray, Bd: np.ndarray,
-                       shared: bool, D: np.ndarray, right: np.ndarray, left: np.ndarray,
-                       xi: np.ndarray, limit: float, noise: NoiseSpec | None, t_final: float,
-                       h: float, c_steps: int, rec_steps: int, total: int, n_rec: int,
-                       has_dead_zone: bool, progress: bool, info: dict[str, Any],
-                       kernel_choice: str = "auto") -> Result:
-    """The loop of :func:`simulate` in the compiled kernel (same numbers as the numpy loop)."""
-    from receptance.control import compiled
-    from receptance.simulation import kernel
+class _Hook:
+    """A controller object of the user's, called back by the interpreted loop.
 
-    B, N = xi.shape
-    n, m = N // 2, right.shape[1]
-    ratio = int(controller.ratio)
-    # plant matrices scenario-last: (N, N, 1) shared or (N, N, B)
-    # (writeable C copies everywhere: one compiled signature for every run)
-    PAd = np.array(np.moveaxis(Ad[:1] if shared else Ad, 0, -1), order="C")
-    PBu = np.array(np.moveaxis(Bd[:1, :, :m] if shared else Bd[:, :, :m], 0, -1), order="C")
-    L = int(D.max()) + 1
-    st = {
-        "xi": np.array(xi.T, order="C"), "xnew": np.zeros((N, B)), "uhat": np.zeros((m, B)),
-        "tline": np.zeros((L, m, B)), "app": np.zeros((m, B)), "gtmp": np.zeros((N, B)),
-        "okr": np.zeros(B),
-    }
-    if noise is not None and noise.power > 0:
-        n_noise = int(np.floor(t_final / noise.sample_time + _WHOLE)) + 1
-        streams, sidx = noise.streams(n_noise, N, B)
-        noise_steps = noise.sample_time / h
-        nidx = np.minimum((np.arange(total + 1) / noise_steps + _WHOLE).astype(np.int64),
-                          n_noise - 1)
-    else:
-        streams, sidx, nidx = np.zeros((1, 1, N)), np.zeros(B, np.int64), np.zeros(0, np.int64)
-    n_samples = total // (c_steps * ratio) + 1
-    exc = np.zeros(n_samples)
-    if controller.excitation is not None:
-        Ts = controller.Ts
-        exc[:] = [float(controller.excitation(s * Ts)) for s in range(n_samples)]
-    div = np.zeros(B, dtype=np.bool_)
-    div_at = np.full(B, np.nan)
-    div_step = np.full(B, -1, dtype=np.int64)
-    rec = {k: np.zeros((n_rec, B, w)) for k, w in (
-        ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
-        ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
-    rights = np.array(right.T, order="C")
-    lefts = np.array(left.T, order="C")
-    args = (total, c_steps, rec_steps, float(h), float(limit), st["xi"], st["xnew"],
-            st["uhat"], st["tline"], st["app"], st["gtmp"], st["okr"],
-            np.array(D, dtype=np.int64), rights, lefts, PAd, PBu, int(shared), streams, nidx,
-            sidx, exc, div, div_at, div_step, rec["x"], rec["xdot"], rec["v"], rec["u_hat"],
-            rec["u_bar"], rec["x_f"], rec["xdot_f"], rec["right"], rec["left"], rec["omega"],
-            pack.S, pack.P, pack.I)
-    loop = None
-    if kernel_choice != "generic":
-        from receptance.simulation import kernel_gen
+    ``rows`` holds the values the loop carries between calls (``v``, ``u_hat``, ``u_bar``,
+    estimates, ``omega``, ``x_f``, ``x_f'``), scenario-last.
+    """
 
-        # writing out and compiling a new structure costs seconds: worth it when asked
-        # for, or for a long run; once compiled (cached on disk) it is always used
-        loop = kernel_gen.specialised_loop(
-            pack, shared=bool(shared), has_noise=bool(nidx.shape[0] > 0), batch=B,
-            compile_new=kernel_choice == "specialised"
-            or B * total >= kernel_gen.SPECIALISE_MIN_WORK)
-        if loop is None and kernel_choice == "specialised":
-            raise SimulationError(
-                "engine='specialised': this controller's step is too large to write out "
-                f"(over kernel_gen.MAX_TERMS = {kernel_gen.MAX_TERMS} matrix entries) or no "
-                "folder is writable; use engine='compiled'")
-        if loop is not None:
-            try:
-                loop.prepare(0, 0, *args)
-            except Exception as exc:  # noqa: BLE001 - a generator bug must not stop a run
-                if kernel_choice == "specialised":
-                    raise SimulationError(
-                        f"engine='specialised': the generated kernel {loop.path} failed to "
-                        f"compile ({type(exc).__name__}: {exc}); use engine='compiled' and "
-                        "report this structure") from exc
-                info["kernel_error"] = f"{type(exc).__name__}: {exc}"
-                loop = None
-    info["kernel"] = "specialised" if loop is not None else "generic"
-    chunk = max(1, min(total + 1, 4096))
-    bar = None
-    if progress:
-        from rich.progress import Progress
+    def __init__(self, controller: Any, B: int, n: int, m: int) -> None:
+        self.ctl = controller
+        self.n = n
+        self.needs_ubar = bool(getattr(controller, "needs_ubar", False))
+        self.rows = [np.zeros((m, B)) for _ in range(6)] + [np.zeros((n, B)) for _ in range(2)]
 
-        bar = Progress(transient=True)
-        bar.start()
-        task = bar.add_task("simulating", total=total)
-    j_last = total
-    try:
-        for j0 in range(0, total + 1, chunk):
-            j1 = min(total + 1, j0 + chunk)
-            kernel.run_blocks(j0, j1, *args, loop=loop)
+    def __call__(self, k: int, me: tuple, ubar: tuple) -> tuple:
+        n = self.n
+        meas = np.stack(me, axis=1)
+        u = self.ctl.step(meas[:, :n], meas[:, n:], np.stack(ubar, axis=1)
+                          if self.needs_ubar else None)
+        u = np.asarray(u, dtype=float)
+        xf, xdf = self.ctl.predicted_state
+        est = self.ctl.estimates
+        om = self.ctl.omega
+        zeros = np.zeros_like(u)
+        r, lft = (zeros, zeros) if est is None else (np.asarray(est[0]), np.asarray(est[1]))
+        return (u.T, np.asarray(self.ctl.v).T, r.T, lft.T,
+                (zeros if om is None else np.asarray(om)).T, np.asarray(xf).T,
+                np.asarray(xdf).T)
+
+
+class _Run:
+    """The arrays of one :func:`simulate` call and the loop that advances them."""
+
+    def __init__(self, plant: TruePlant, controller: Any, pack: Any, *, Ad: np.ndarray,
+                 Bd: np.ndarray, D: np.ndarray, right: np.ndarray, left: np.ndarray,
+                 xi: np.ndarray, h: float, total: int, c_steps: int, rec_steps: int,
+                 n_rec: int, t_final: float, noise: NoiseSpec | None,
+                 input_disturbance: Any, output_disturbance: Any, method: str) -> None:
+        from receptance.simulation import loop as lp
+
+        B, N = xi.shape
+        n, m = plant.n, plant.m
+        self.plant, self.controller, self.pack = plant, controller, pack
+        self.B, self.n, self.m, self.h = B, n, m, float(h)
+        self.total, self.c_steps, self.rec_steps, self.n_rec = total, c_steps, rec_steps, n_rec
+        self.D, self.right, self.left = D, right, left
+        self.din_fn, self.dout_fn = input_disturbance, output_disturbance
+        shared = not plant.varies
+        # plant matrices scenario-last: (N, N, 1) shared or (N, N, B); writeable C copies
+        # everywhere (one compiled signature for every run)
+        sl = slice(0, 1) if shared else slice(None)
+        PAd = np.array(np.moveaxis(Ad[sl], 0, -1), order="C")
+        PBu = np.array(np.moveaxis(Bd[sl, :, :m], 0, -1), order="C")
+        PBd = np.array(np.moveaxis(Bd[sl, :, m:], 0, -1), order="C")
+        L = int(D.max()) + 1
+        self.state = (np.array(xi.T, order="C"), np.zeros((m, B)), np.zeros((L, m, B)))
+        self.plant_arrays = (PAd, PBu, PBd, np.array(D, dtype=np.int64),
+                             np.array(right.T, order="C"), np.array(left.T, order="C"))
+        if noise is not None and noise.power > 0:
+            n_noise = int(np.floor(t_final / noise.sample_time + _WHOLE)) + 1
+            streams, sidx = noise.streams(n_noise, N, B)
+            nidx = np.minimum((np.arange(total + 1) / (noise.sample_time / h) + _WHOLE)
+                              .astype(np.int64), n_noise - 1)
+        else:
+            streams, sidx, nidx = (np.zeros((1, 1, N)), np.zeros(B, np.int64),
+                                   np.zeros(0, np.int64))
+        self.noise = (streams, nidx, sidx)
+        ratio = int(getattr(controller, "ratio", 1))
+        n_samples = total // (c_steps * ratio) + 1
+        exc = np.zeros(n_samples)
+        if pack is not None and controller.excitation is not None:
+            exc[:] = [float(controller.excitation(s * controller.Ts)) for s in range(n_samples)]
+        self.exc = exc
+        self.flags = (np.zeros(B, dtype=np.bool_), np.full(B, np.nan),
+                      np.full(B, -1, dtype=np.int64))
+        self.rec = {k: np.zeros((n_rec, B, w)) for k, w in (
+            ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
+            ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
+        kw = dict(shared=shared, has_noise=nidx.shape[0] > 0,
+                  dout=output_disturbance is not None, din=input_disturbance is not None,
+                  reference=method == "reference")
+        self.hook = None
+        if pack is None:
+            self.hook = _Hook(controller, B, n, m)
+            self.st = lp.opaque_structure(n, m, estimates=controller.estimates is not None,
+                                          omega=controller.omega is not None, **kw)
+        else:
+            self.st = lp.structure(pack, **kw)
+        self.ref = self._reference_step() if method == "reference" else None
+
+    def _reference_step(self) -> Any:
+        """The plant over one base step by ``solve_ivp`` (vectors over scenarios)."""
+        from scipy.integrate import solve_ivp
+
+        plant, B, h = self.plant, self.B, self.h
+        conts = [plant.continuous(b if plant.varies else 0) for b in range(B)]
+        zeros = np.zeros(self.n)
+
+        def step(xs: tuple, us: tuple, ds: tuple) -> np.ndarray:
+            x = np.stack(xs)
+            u = np.stack(us)
+            d = np.stack(ds) if ds else None
+            out = np.empty_like(x)
+            for b in range(B):
+                A, Bu = conts[b]
+                f = Bu @ np.concatenate([u[:, b], zeros if d is None else d[:, b]])
+                sol = solve_ivp(lambda _t, y, A=A, f=f: A @ y + f, (0.0, h), x[:, b],
+                                method="RK45", rtol=1e-11, atol=1e-13)
+                out[:, b] = sol.y[:, -1]
+            return out
+
+        return step
+
+    def choose(self, engine: str) -> Any:
+        """The rendering that runs: compiled (numba) or interpreted (see :func:`simulate`)."""
+        from receptance.simulation import loop as lp
+
+        B, work = self.B, self.B * self.total
+        asked = engine in ("compiled", "specialised")
+        if engine != "numpy":
+            loop = None
+            if B >= 8:  # 4 scenarios side by side: when compiled before or for long runs
+                loop = lp.compiled_loop(self.st, batch=B, compile_new=work >= WIDE_WORK)
+            if loop is None:
+                loop = lp.compiled_loop(self.st, batch=1,
+                                        compile_new=asked or work >= AUTO_COMPILE_WORK)
+            if loop is None and asked:
+                raise SimulationError(
+                    f"engine={engine!r}: this controller's step is too large to write out "
+                    f"(over loop.MAX_TERMS = {lp.MAX_TERMS} matrix entries) or no folder "
+                    "is writable; use engine='numpy'")
+            if loop is not None:
+                try:
+                    loop.prepare(*self._args(0, 0, 0.0))
+                except Exception as exc:  # noqa: BLE001 - a generator bug must not stop a run
+                    if asked:
+                        raise SimulationError(
+                            f"engine={engine!r}: the generated loop {loop.path} failed to "
+                            f"compile ({type(exc).__name__}: {exc}); use engine='numpy' and "
+                            "report this structure") from exc
+                    self.kernel_error = f"{type(exc).__name__}: {exc}"
+                    loop = None
+            if loop is not None:
+                return loop
+        return lp.interpreted_loop(self.st, batch=B)
+
+    def _args(self, j0: int, j1: int, limit: float) -> tuple:
+        """The driver's arguments for the steps ``j0:j1``."""
+        B, n, N, h = self.B, self.n, 2 * self.n, self.h
+        chunk = max(j1 - j0, 0)
+        dout = np.zeros((0, N, B))
+        din = np.zeros((0, n, B))
+        if self.dout_fn is not None and chunk:
+            dout = np.stack([_signal(self.dout_fn, j * h, B, N, "output_disturbance").T
+                             for j in range(j0, j1)])
+        if self.din_fn is not None and chunk:
+            din = np.stack([_signal(self.din_fn, j * h, B, n, "input_disturbance").T
+                            if self.din_fn is not None else np.zeros((n, B))
+                            for j in range(j0, j1)])
+        pk = self.pack
+        S, P, I = (pk.S, pk.P, pk.I) if pk is not None else (
+            np.zeros((1, B)), np.zeros(1), np.zeros(1, dtype=np.int64))
+        r = self.rec
+        streams, nidx, sidx = self.noise
+        return ((j0, j1, self.total, self.c_steps, self.rec_steps), h, float(limit),
+                self.state, self.plant_arrays, (streams, nidx, sidx, dout, din),
+                (S, P, I, self.exc),
+                (r["x"], r["xdot"], r["v"], r["u_hat"], r["u_bar"], r["x_f"], r["xdot_f"],
+                 r["right"], r["left"], r["omega"]), self.flags, (self.hook, self.ref)
+                if (self.hook is not None or self.ref is not None) else None)
+
+    def go(self, loop: Any, limit: float, progress: bool) -> Result:
+        """Advance every scenario to ``t_final`` (or until all diverged); the result."""
+        from receptance.control import compiled
+
+        B, total, h = self.B, self.total, self.h
+        div, div_at, div_step = self.flags
+        chunk = max(1, min(total + 1, 4096))
+        bar = task = None
+        if progress:
+            from rich.progress import Progress
+
+            bar = Progress(transient=True)
+            bar.start()
+            task = bar.add_task("simulating", total=total)
+        j_last = total
+        try:
+            for j0 in range(0, total + 1, chunk):
+                j1 = min(total + 1, j0 + chunk)
+                _run_blocks(loop, B, self._args(j0, j1, limit))
+                if bar is not None:
+                    bar.update(task, completed=j1 - 1)
+                if div.all():  # stop at the step where the last scenario diverged
+                    j_last = int(div_step.max())
+                    break
+                j_last = j1 - 1
+        finally:
             if bar is not None:
-                bar.update(task, completed=j1 - 1)
-            if div.all():  # numpy stops at the step where the last scenario diverged
-                j_last = int(div_step.max())
-                break
-            j_last = j1 - 1
-    finally:
-        if bar is not None:
-            bar.stop()
-    k_rec = j_last // rec_steps + 1 if div.all() else n_rec
-    pack.calls = min(j_last, total) // c_steps + 1
-    compiled.write_back(controller, pack)
-    rec = {k: v[:k_rec] for k, v in rec.items()}
-    t_rec = np.arange(n_rec) * rec_steps * h
-    return Result(
-        t=t_rec[:k_rec],
-        true_right=right.copy() if has_dead_zone else np.zeros((B, m)),
-        true_left=left.copy() if has_dead_zone else np.zeros((B, m)),
-        diverged=div.copy(),
-        diverged_at=div_at,
-        h=float(h),
-        Ts=float(controller.Ts),
-        delay_steps=D,
-        info=info,
-        **rec,
-    )
+                bar.stop()
+        k_rec = j_last // self.rec_steps + 1 if div.all() else self.n_rec
+        if self.pack is not None:
+            self.pack.calls = min(j_last, total) // self.c_steps + 1
+            compiled.write_back(self.controller, self.pack)
+        rec = {k: v[:k_rec] for k, v in self.rec.items()}
+        t_rec = np.arange(self.n_rec) * self.rec_steps * h
+        has = self.plant.has_dead_zone
+        info: dict[str, Any] = {"engine": "compiled" if loop.kind == "compiled" else "numpy",
+                                "kernel": loop.kind}
+        if getattr(self, "kernel_error", None):
+            info["kernel_error"] = self.kernel_error
+        return Result(
+            t=t_rec[:k_rec],
+            true_right=self.right.copy() if has else np.zeros((B, self.m)),
+            true_left=self.left.copy() if has else np.zeros((B, self.m)),
+            diverged=div.copy(),
+            diverged_at=div_at,
+            h=float(h),
+            Ts=float(self.controller.Ts),
+            delay_steps=self.D,
+            info=info,
+            **rec,
+        )
+
+
+#: scenario-steps from which ``engine="auto"`` compiles a structure not compiled before
+#: (below it the interpreted loop is done sooner than numba compiles, ~4 s)
+AUTO_COMPILE_WORK = 200_000
+#: scenario-steps from which a batch of 8 or more compiles the loop with 4 scenarios side
+#: by side when that is not compiled yet (~20 s instead of ~4 s; 1.7-2x faster per
+#: scenario); once compiled it is used for every batch of 8 or more
+WIDE_WORK = 10_000_000
+
+
+def _run_blocks(loop: Any, B: int, args: tuple) -> None:
+    """``loop`` over every scenario; compiled batches split among the CPUs' threads."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    threads = 1
+    if loop.kind == "compiled" and B >= 8:
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+            os.cpu_count() or 1)
+        threads = max(1, min(threads, B))
+    if threads == 1:
+        loop(0, B, *args)
+        return
+    edges = np.linspace(0, B, threads + 1).round().astype(int)
+    with ThreadPoolExecutor(threads) as pool:
+        futs = [pool.submit(loop, int(a), int(b), *args)
+                for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        for f in futs:
+            f.result()

@@ -134,8 +134,8 @@ def build_controller(
         ``{"right": ..., "left": ...}`` initial estimates overriding the case (may be
         ``(batch, m)`` arrays, one row per scenario).
     compiled : bool, optional
-        Compiled (numba) controller step; default (None): compiled when numba is
-        installed (see :class:`Controller`).
+        Compiled (numba) controller step; default (None): compiled (see
+        :class:`~receptance.control.controller.Controller`).
     """
     if design is None:
         design = design_gains(case)
@@ -230,7 +230,7 @@ def simulate_case(
     t_final, record_every : float, optional
         Override ``simulation.t_final`` and the recording period.
     method : {"exact", "reference"}
-    engine : {"auto", "numpy", "compiled", "generic", "specialised"}
+    engine : {"auto", "numpy", "compiled", "specialised"}
         See :func:`receptance.simulation.simulate.simulate`.
 
     Returns

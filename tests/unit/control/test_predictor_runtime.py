@@ -586,3 +586,24 @@ def test_continuous_fsp_internal_state_and_delay_line_order(case1):
     assert st_["delay_line"].shape == (2, 10, 4)
     np.testing.assert_allclose(st_["delay_line"], np.stack(models[-10:], axis=1))
     assert st_["phi"].shape == (2, 4 * 3)
+
+
+def test_continuous_fsp_runtime_matrices_are_what_the_loop_packs(sys1):
+    from receptance.control.predictor import ContinuousFSP, design_continuous_filter
+
+    filt = design_continuous_filter(1.0, 0.3, [1.0])
+    for hold in ("zoh", "foh"):
+        p = ContinuousFSP(sys1, 1.0, filt, 0.1, 0.01, hold=hold)
+        rt = p.runtime_matrices()
+        zoh = sys1.with_changes(delta=0.1).zoh(0.01)
+        np.testing.assert_array_equal(rt.Ad, zoh.Ad)
+        np.testing.assert_array_equal(rt.Bd, zoh.Bd)
+        assert rt.d == 100 and not rt.Ad.flags.writeable
+        N = 2 * sys1.n
+        np.testing.assert_array_equal(rt.phi.A, np.kron(np.eye(N), rt.phi_siso.A))
+        if hold == "foh":
+            np.testing.assert_array_equal(rt.state_offset, rt.phi.state_offset)
+        else:
+            assert rt.state_offset is None
+    plain = ContinuousFSP(sys1, 1.0, None, 0.0, 0.01).runtime_matrices()
+    assert plain.phi is None and plain.phi_siso is None and plain.state_offset is None

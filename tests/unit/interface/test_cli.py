@@ -126,12 +126,12 @@ def test_simulate_json_and_out(capsys, tmp_path):
 
 def test_simulate_engine_option(capsys):
     args = ("simulate", "case1", "--set", "simulation.t_final=3", "--no-progress")
-    table = run_ok(capsys, *args, "--engine", "generic")
-    assert "engine: compiled (generic kernel)" in table
+    table = run_ok(capsys, *args, "--engine", "numpy")
+    assert "engine: numpy (interpreted loop)" in table
     m_np = json.loads(run_ok(capsys, *args, "--engine", "numpy", "--json"))
-    m_gen = json.loads(run_ok(capsys, *args, "--engine", "generic", "--json"))
-    assert m_np["final_estimates"]["right"] == pytest.approx(m_gen["final_estimates"]["right"],
-                                                             rel=1e-12)
+    m_c = json.loads(run_ok(capsys, *args, "--engine", "compiled", "--json"))
+    # one description of the loop, two renderings: the same numbers
+    assert m_np["final_estimates"]["right"] == m_c["final_estimates"]["right"]
     code, _, err = run_cli(capsys, *args, "--engine", "fast")
     assert code == 2 and "engine must be" in err and len(err.strip().splitlines()) == 1
 

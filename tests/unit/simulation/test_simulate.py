@@ -165,3 +165,20 @@ def test_save_run_writes_arrays_metrics_and_figures(tmp_path):
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert set(m) >= {"final_estimates", "estimate_errors", "time_to_2pct", "max_abs_x_last10",
                       "rms_x_last10", "diverged", "diverged_at"}
+
+
+def test_true_plant_stacked_zoh_equals_each_scenario_bit_for_bit(sys1):
+    import scipy.linalg as sla
+
+    N = 2 * sys1.n
+    for plant in (TruePlant(sys1, 1.0, alpha_M=[0.0, 0.05, -0.02], alpha_C=[0.0, 0.1, 0.0],
+                            alpha_K=0.03),
+                  TruePlant(sys1, 1.0, alpha_M=[0.0, 0.0, 0.01], alpha_K=[0.0, 0.1, 0.0])):
+        Ad, Bd = plant.zoh(0.01, 3)
+        for b in range(3):
+            A, Bu = plant.continuous(b)  # the nominal system where every alpha is 0
+            aug = np.zeros((N + Bu.shape[1],) * 2)
+            aug[:N, :N], aug[:N, N:] = A, Bu
+            E = sla.expm(aug * 0.01)
+            np.testing.assert_array_equal(Ad[b], E[:N, :N])
+            np.testing.assert_array_equal(Bd[b], E[:N, N:])
