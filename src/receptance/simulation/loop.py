@@ -66,7 +66,7 @@ MAX_TERMS = 3000
 VECTOR_FROM = 8
 #: a controller object the loop calls (interpreted only)
 P_OPAQUE = -1
-_VERSION = "2"
+_VERSION = "3"
 
 
 def opaque_structure(n: int, m: int, *, shared: bool, has_noise: bool, estimates: bool,
@@ -116,7 +116,7 @@ def _step_source(st: dict[str, Any], W: int, name: str, fl: Flavor) -> str:
     """Source of ``name``: its scenarios over the steps ``j0:j1``."""
     s = Src(fl)
     first = "b0, b1" if fl.vector else "b0"
-    s(f"def {name}({first}, counts, h, limit, state, plant, sensors, ctl, rec, flags, hooks):")
+    s(f"def {name}({first}, {_FLAT}):")
     with s.block():
         _prologue(s, st, W)
         s("for j in range(j0, j1):")
@@ -132,13 +132,6 @@ def _prologue(s: Src, st: dict[str, Any], W: int) -> None:
     N = 2 * n
     fl = s.fl
     lanes = range(W)
-    s("j0, j1, total, c_steps, rec_steps = counts")
-    s("xi, uhat, tline = state")
-    s("PAd, PBu, PBd, D, right, left = plant")
-    s("noise, nidx, sidx, dout, din = sensors")
-    s("S, P, I, exc_tab = ctl")
-    s("rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom = rec")
-    s("div, div_at, div_step = flags")
     s("L = tline.shape[0]")
     if st["pkind"] == P_OPAQUE:
         s("hook_, ref_ = hooks")
@@ -341,27 +334,40 @@ import numpy as np
 """
 
 _ARGS = "counts, h, limit, state, plant, sensors, ctl, rec, flags, hooks"
+#: the step functions take the arrays one by one (measured: arrays read out of tuples
+#: inside the step ran the 4-lane loop ~15 % slower)
+_FLAT = ("j0, j1, total, c_steps, rec_steps, h, limit, xi, uhat, tline, PAd, PBu, PBd, D, "
+         "right, left, noise, nidx, sidx, dout, din, S, P, I, exc_tab, rx, rxd, rv, ru, rub, "
+         "rxf, rxdf, rr_, rl_, rom, div, div_at, div_step, hooks")
+_UNPACK = """    j0, j1, total, c_steps, rec_steps = counts
+    xi, uhat, tline = state
+    PAd, PBu, PBd, D, right, left = plant
+    noise, nidx, sidx, dout, din = sensors
+    S, P, I, exc_tab = ctl
+    rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom = rec
+    div, div_at, div_step = flags
+"""
 
 _DRIVER = """
 @nb.njit(**_JIT)
 def run(b_start, b_end, {args}):
-    b = b_start
+{unpack}    b = b_start
 {wide}    while b < b_end:
-        step_1(b, {args})
+        step_1(b, {flat})
         b += 1
 """
 
 _WIDE = """    while b + {W} <= b_end:
-        step_w(b, {args})
+        step_w(b, {flat})
         b += {W}
 """
 
 _DRIVER_NUMPY = """
 
 def run(b_start, b_end, {args}):
-    if b_end > b_start:
+{unpack}    if b_end > b_start:
         with np.errstate(all="ignore"):
-            step(b_start, b_end, {args})
+            step(b_start, b_end, {flat})
 """
 
 
@@ -394,13 +400,13 @@ def module_source(st: dict[str, Any], width: int, flavor: Flavor = NUMBA) -> str
     if flavor.vector:
         return "".join([_HEAD_NUMPY.format(version=_VERSION), "\n\n",
                         _step_source(st, 1, "step", NUMPY), "\n",
-                        _DRIVER_NUMPY.format(args=_ARGS)])
+                        _DRIVER_NUMPY.format(args=_ARGS, unpack=_UNPACK, flat=_FLAT)])
     parts = [_HEAD.format(version=_VERSION)]
     if width > 1:
         parts += ["@nb.njit(**_JIT)\n" + _step_source(st, width, "step_w", NUMBA), "\n\n\n"]
     parts += ["@nb.njit(**_JIT)\n" + _step_source(st, 1, "step_1", NUMBA), "\n\n"]
-    wide = _WIDE.format(W=width, args=_ARGS) if width > 1 else ""
-    parts.append(_DRIVER.format(wide=wide, args=_ARGS))
+    wide = _WIDE.format(W=width, flat=_FLAT) if width > 1 else ""
+    parts.append(_DRIVER.format(wide=wide, args=_ARGS, unpack=_UNPACK, flat=_FLAT))
     return "".join(parts)
 
 

@@ -636,7 +636,10 @@ class _Run:
         k_rec = j_last // self.rec_steps + 1 if div.all() else self.n_rec
         if self.pack is not None:
             self.pack.calls = min(j_last, total) // self.c_steps + 1
-            compiled.write_back(self.controller, self.pack)
+            if self.pack is self.controller.pack:  # its own pack: copy into its blocks
+                self.controller.sync()
+            else:  # packed here (compiled=False): load the run's state into the objects
+                compiled.write_back(self.controller, self.pack)
         rec = {k: v[:k_rec] for k, v in self.rec.items()}
         t_rec = np.arange(self.n_rec) * self.rec_steps * h
         has = self.plant.has_dead_zone
@@ -667,22 +670,35 @@ AUTO_COMPILE_WORK = 200_000
 WIDE_WORK = 10_000_000
 
 
-def _run_blocks(loop: Any, B: int, args: tuple) -> None:
-    """``loop`` over every scenario; compiled batches split among the CPUs' threads."""
-    import os
-    from concurrent.futures import ThreadPoolExecutor
+_pool: Any = None
+_pool_size = 0
 
-    threads = 1
-    if loop.kind == "compiled" and B >= 8:
-        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-            os.cpu_count() or 1)
-        threads = max(1, min(threads, B))
+
+def _threads() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+
+
+def _run_blocks(loop: Any, B: int, args: tuple) -> None:
+    """``loop`` over every scenario; compiled batches split among the CPUs' threads.
+
+    The compiled loop releases the GIL; the threads are kept between calls (starting them
+    for every chunk of steps cost ~2 ms a chunk).
+    """
+    global _pool, _pool_size
+    threads = max(1, min(_threads(), B)) if loop.kind == "compiled" and B >= 8 else 1
     if threads == 1:
         loop(0, B, *args)
         return
+    if _pool is None or _pool_size < threads:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _pool = ThreadPoolExecutor(threads, thread_name_prefix="receptance-loop")
+        _pool_size = threads
     edges = np.linspace(0, B, threads + 1).round().astype(int)
-    with ThreadPoolExecutor(threads) as pool:
-        futs = [pool.submit(loop, int(a), int(b), *args)
-                for a, b in zip(edges[:-1], edges[1:], strict=True)]
-        for f in futs:
-            f.result()
+    futs = [_pool.submit(loop, int(a), int(b), *args)
+            for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    for f in futs:
+        f.result()
