@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from receptance.control import compiled, program
 from receptance.control.adaptive import (
     FixedBreakPoints,
     Reference15Estimator,
@@ -203,8 +204,6 @@ class Controller:
         self._exc = 0.0
         self._pack = None
         if self.compiled:
-            from receptance.control import compiled
-
             self._pack = compiled.pack_controller(self, batch)
             self._noubar = np.zeros((batch, 0))
         self._program = None  # the rendered step (cached per structure, see program.py)
@@ -288,8 +287,6 @@ class Controller:
             ubar = self._noubar
         pk = self._pack
         if self._program is None:  # rendered (and compiled, once per structure) on first use
-            from receptance.control import program
-
             self._program = (program.controller_step(pk, compiled=True)
                              or program.controller_step(pk, compiled=False))
         u = np.empty((B, m))
@@ -351,8 +348,6 @@ class Controller:
             If the predictor or the estimator has no ``state()`` (a custom block).
         """
         if self._pack is not None:
-            from receptance.control import compiled
-
             return compiled.unpack_state(self, self._pack)
         out = {"calls": np.array(self._k), "v": np.array(self._v, dtype=float),
                "u_hat": np.array(self._u, dtype=float), "x_f": np.array(self._xf, dtype=float),
@@ -374,8 +369,6 @@ class Controller:
         """
         self._load(state)
         if self._pack is not None:
-            from receptance.control import compiled
-
             compiled.pack_state(self, self._pack, state)
 
     @staticmethod
@@ -438,8 +431,6 @@ class Controller:
         return self._pack
 
     def _packed(self, field: str, width: int) -> np.ndarray:
-        from receptance.control import compiled
-
         return _ro(self._pack.rows(getattr(compiled, field), width))
 
     @property

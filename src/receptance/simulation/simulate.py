@@ -43,8 +43,11 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg as sla
 
+from receptance.control import compiled
+from receptance.control.controller import Controller
 from receptance.errors import SimulationError
 from receptance.models.system import SecondOrderSystem
+from receptance.simulation import loop as lp
 from receptance.simulation.result import Result
 
 __all__ = ["NoiseSpec", "TruePlant", "simulate", "steps_of"]
@@ -427,9 +430,6 @@ def simulate(
 
 def _pack_of(controller: Any, batch: int) -> Any:
     """The packed state of a :class:`Controller` whose blocks the loop knows, else ``None``."""
-    from receptance.control import compiled
-    from receptance.control.controller import Controller
-
     if type(controller) is not Controller:
         return None
     return controller.pack or compiled.pack_controller(controller, batch)
@@ -472,8 +472,6 @@ class _Run:
                  xi: np.ndarray, h: float, total: int, c_steps: int, rec_steps: int,
                  n_rec: int, t_final: float, noise: NoiseSpec | None,
                  input_disturbance: Any, output_disturbance: Any, method: str) -> None:
-        from receptance.simulation import loop as lp
-
         B, N = xi.shape
         n, m = plant.n, plant.m
         self.plant, self.controller, self.pack = plant, controller, pack
@@ -549,8 +547,6 @@ class _Run:
 
     def choose(self, engine: str) -> Any:
         """The rendering that runs: compiled (numba) or interpreted (see :func:`simulate`)."""
-        from receptance.simulation import loop as lp
-
         B, work = self.B, self.B * self.total
         asked = engine in ("compiled", "specialised")
         if engine != "numpy":
@@ -607,8 +603,6 @@ class _Run:
 
     def go(self, loop: Any, limit: float, progress: bool) -> Result:
         """Advance every scenario to ``t_final`` (or until all diverged); the result."""
-        from receptance.control import compiled
-
         B, total, h = self.B, self.total, self.h
         div, div_at, div_step = self.flags
         chunk = max(1, min(total + 1, 4096))
