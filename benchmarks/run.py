@@ -47,7 +47,7 @@ def _nlsys_case1(case, h: float, t_final: float):
     from receptance.models.lti import discretize
     from receptance.studies.design import design_gains
 
-    p, c, s = case["predictor"], case["compensation"], case["simulation"]
+    p, c, s = case.predictor, case.compensation, case.simulation
     n = case.n
     N = 2 * n
     d_gains = design_gains(case)
@@ -61,26 +61,26 @@ def _nlsys_case1(case, h: float, t_final: float):
     # FSP: perturbed model (delta) at h, its delay line, the filter phi (first-order hold)
     from receptance.control.predictor import design_continuous_filter
 
-    model = case.system.with_changes(delta=p["delta"]).zoh(h)
+    model = case.system.with_changes(delta=p.delta).zoh(h)
     Adm, Bdm = np.asarray(model.Ad), np.asarray(model.Bd)
-    filt = design_continuous_filter(case.delay, p["tau_f"], p["resonances"])
+    filt = design_continuous_filter(case.delay, p.tau_f, p.resonances)
     phi = discretize(*filt.ss(), h, "foh").repeat(N)
     Aph, Bph, Cph, Dph = (np.asarray(a) for a in (phi.A, phi.B, phi.C, phi.D))
     G1 = np.asarray(phi.state_offset)
     d = int(round(case.delay / h))
     # UIO at Ts
-    Ts = float(c["Ts"])
+    Ts = float(c.Ts)
     ratio = int(round(Ts / h))
     du = int(round(case.delay / Ts))
     zu = case.system.zoh(Ts)
     Pinv = np.asarray(zu.Bd_pinv)
     PAd = Pinv @ np.asarray(zu.Ad)
-    kr = np.asarray(c["gain_right"], float) * Ts
-    kl = np.asarray(c["gain_left"], float) * Ts
-    beta = float(c["beta"])
+    kr = np.asarray(c.gain_right, float) * Ts
+    kl = np.asarray(c.gain_left, float) * Ts
+    beta = float(c.beta)
     st = {
         "xhat": np.zeros(N), "line": np.zeros((d, N)), "z": np.zeros(Aph.shape[0]),
-        "r": np.array(c["initial_right"], float), "l": np.array(c["initial_left"], float),
+        "r": np.array(c.initial_right, float), "l": np.array(c.initial_left, float),
         "vh": np.zeros((du + 1, 1)), "xip": np.zeros(N), "v": np.zeros(1), "u": np.zeros(1),
     }
 
@@ -118,7 +118,7 @@ def _nlsys_case1(case, h: float, t_final: float):
 
     sys_ = control.nlsys(updfcn, None, inputs=0, states=N + D, outputs=N + D, dt=h,
                          name="case1_loop")
-    x0 = np.concatenate([s["x0"], s["xdot0"], np.zeros(D)])
+    x0 = np.concatenate([s.x0, s.xdot0, np.zeros(D)])
     return sys_, x0
 
 

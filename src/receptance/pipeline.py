@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.errors import ReceptanceError
+from receptance.errors import CaseFileError, ReceptanceError
 from receptance.plots import study as ps
 from receptance.report import FigureRef, Section, Table, write_report
 from receptance.simulation.simulate import NoiseSpec
@@ -36,10 +36,12 @@ __all__ = [
 # ---------------------------------------------------------------------- figures
 def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
 
-    nz = case["simulation.noise"]
-    T = float(nz["sample_time"])
+    nz = case.simulation.noise
+    if nz is None:
+        raise CaseFileError(f"case {case.name!r}: a noise figure needs [simulation.noise]")
+    T = float(nz.sample_time)
     count = int(np.floor(horizon / T + 1e-9)) + 1
-    spec = NoiseSpec(nz["power"], T, np.int64(nz["seed"]))
+    spec = NoiseSpec(nz.power, T, np.int64(nz.seed))
     return np.arange(count) * T, spec.samples(count, 2 * case.n, 1)[:, 0, :]
 
 

@@ -72,13 +72,13 @@ def test_printed_sign_of_eq_4_11_fails_and_corrected_converges(case1_runs):
     """ERRATA E1: omega = Bd^+(xi[k] - Ad xi[k-1] + Bd v) measures ubar + v."""
     case = load_case("case1")
     ctl = build_controller(case)
-    c = case["compensation"]
+    c = case.compensation
     ctl.estimator = UIOEstimator.from_system(
-        case.system, case.delay, c["Ts"], c["gain_right"], c["gain_left"],
-        c["initial_right"], c["initial_left"], omega_sign="printed", project=False)
-    s = case["simulation"]
-    r = simulate(build_plant(case), ctl, t_final=s["t_final"], h=s["step"], x0=s["x0"],
-                 xdot0=s["xdot0"])
+        case.system, case.delay, c.Ts, c.gain_right, c.gain_left,
+        c.initial_right, c.initial_left, omega_sign="printed", project=False)
+    s = case.simulation
+    r = simulate(build_plant(case), ctl, t_final=s.t_final, h=s.step, x0=s.x0,
+                 xdot0=s.xdot0)
     right, left = r.final_estimates()
     assert not _within(right, 0.9, 0.2) and not _within(left, 0.75, 0.2)
     assert right[0, 0] < 0  # driven to a negative "magnitude"

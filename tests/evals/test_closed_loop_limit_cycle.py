@@ -20,9 +20,9 @@ def test_case4_uncompensated_limit_cycle_matches_predictor_loop_prediction():
     omega = 2 * np.pi / np.mean(np.diff(up))
     d = design_gains(case)
     pred = build_predictor(case)
-    dz = case["plant.dead_zone"]
-    an = analyze_limit_cycles(case.system, d.F, d.G, dz["right"], dz["left"], delay=case.delay,
-                              loop="predictor", Ts=case["predictor"]["Ts"], filter=pred.filt)
+    dz = case.plant.dead_zone
+    an = analyze_limit_cycles(case.system, d.F, d.G, dz.right, dz.left, delay=case.delay,
+                              loop="predictor", Ts=case.predictor.Ts, filter=pred.filt)
     stable = an.stable
     assert stable, "the analysis must predict a stable limit cycle"
     best = min(stable, key=lambda c: abs(c.omega - omega))

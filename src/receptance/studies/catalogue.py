@@ -120,7 +120,7 @@ class Study:
 
     def horizon(self, case: Case, quick: bool) -> float:
         """The horizon [s] of a full or quick run of this study on ``case``."""
-        full = float(case["simulation"]["t_final"]) if self.t_final is None else self.t_final
+        full = float(case.simulation.t_final) if self.t_final is None else self.t_final
         if not quick:
             return full
         q = full / 4 if self.quick_t_final is None else self.quick_t_final
@@ -412,9 +412,10 @@ def _fix_range_kinds(studies: list[Study], kinds: dict[str, str]) -> list[Study]
 
 def _generic_studies(case: Case) -> list[Study]:
     """The studies that make sense for a user's case."""
-    c = case["compensation"]
-    has_dz = case.has("plant.dead_zone")
-    compensating = c["kind"] != "none"
+    c = case.compensation
+    dz = case.plant.dead_zone
+    has_dz = dz is not None
+    compensating = c.kind != "none"
     figs = [FigureSpec("nominal_states", "", "states"),
             FigureSpec("nominal_phase", "", "phase"),
             FigureSpec("nominal_control", "", "control")]
@@ -430,17 +431,16 @@ def _generic_studies(case: Case) -> list[Study]:
              Scenario("(B) no compensation", {"compensation.kind": "none"})),
             (FigureSpec("no_compensation_displacements", "", "displacements", layout="panels"),
              FigureSpec("no_compensation_control", "", "control"))))
-    if case.delay > 0 and case["predictor"]["kind"] != "none":
+    if case.delay > 0 and case.predictor.kind != "none":
         out.append(Study(
             "no_predictor", "Without the predictor",
             (Scenario("(A) with the predictor"),
              Scenario("(B) no predictor", {"predictor.kind": "none"})),
             (FigureSpec("no_predictor_displacements", "", "displacements", layout="panels"),)))
-    if c["kind"] in ("uio", "reference15") and has_dz:
-        dz = case["plant.dead_zone"]
-        top = 2.0 * float(max(np.max(dz["right"]), np.max(dz["left"]), 1e-12))
-        r0 = np.zeros(case.m) if c["initial_right"] is None else np.asarray(c["initial_right"])
-        l0 = np.zeros(case.m) if c["initial_left"] is None else np.asarray(c["initial_left"])
+    if c.kind in ("uio", "reference15") and dz is not None:
+        top = 2.0 * float(max(np.max(dz.right), np.max(dz.left), 1e-12))
+        r0 = np.zeros(case.m) if c.initial_right is None else np.asarray(c.initial_right)
+        l0 = np.zeros(case.m) if c.initial_left is None else np.asarray(c.initial_left)
         sets = [("0", np.zeros(case.m), np.zeros(case.m)), ("case file", r0, l0),
                 (f"{top:g} (twice the largest true)", np.full(case.m, top), np.full(case.m, top))]
         out.append(Study(

@@ -13,7 +13,7 @@ import numpy as np
 
 from receptance.control.deadzone import analyze_limit_cycles
 from receptance.studies.build import controller_period, simulate_case
-from receptance.studies.cases import Case
+from receptance.studies.cases import SCHEMA, Case
 from receptance.studies.catalogue import MAX_POINTS, Study, as_case, derive_case, get_study
 from receptance.studies.design import design_filter, design_gains
 from receptance.studies.jsonable import jsonable
@@ -128,17 +128,14 @@ class StudyResult:
 def _batch_default(case: Case, key: str) -> Any:
     """The value a batch key has in ``case`` (for scenarios that do not change it)."""
     section, _, name = key.rpartition(".")
-    if section == "plant.dead_zone":
-        return case[section][name] if case.has(section) else np.zeros(case.m)
-    if section == "compensation":
-        v = case[section][name]
-        return np.zeros(case.m) if v is None else v
-    if section == "simulation.noise":
-        return case[section][name]
+    v = case.value(key)  # a key of the study's batch (data), not one this code knows
+    if v is not None:
+        return v
+    if section in ("plant.dead_zone", "compensation"):
+        return np.zeros(case.m)
     if section == "simulation":
-        v = case[section][name]
-        return np.zeros(case.n) if v is None else v
-    return case[section][name]
+        return np.zeros(case.n)
+    return SCHEMA[section][name][2]  # an absent optional table: the key's default
 
 
 def _record_every(case: Case, t_final: float) -> float:
@@ -219,17 +216,17 @@ def limit_cycle_analyses(case: Case, design: Any) -> dict[str, Any]:
     """Describing-function limit cycles of the (single) dead zone: delay-free (the
     dissertation's), and the discrete-FSP loop the controller really closes (E16)."""
 
-    if case.m != 1 or not case.has("plant.dead_zone"):
+    dz = case.plant.dead_zone
+    if case.m != 1 or dz is None:
         return {}
-    dz = case["plant.dead_zone"]
     sys_ = case.system
-    out = {"delay-free": analyze_limit_cycles(sys_, design.F, design.G, dz["right"], dz["left"],
+    out = {"delay-free": analyze_limit_cycles(sys_, design.F, design.G, dz.right, dz.left,
                                               delay=case.delay, loop="delay-free")}
-    p = case["predictor"]
-    if p["kind"] == "discrete" and case.delay > 0:
+    p = case.predictor
+    if p.kind == "discrete" and case.delay > 0:
         out["predictor"] = analyze_limit_cycles(
-            sys_, design.F, design.G, dz["right"], dz["left"], delay=case.delay,
-            loop="predictor", Ts=float(p["Ts"]), filter=design_filter(case))
+            sys_, design.F, design.G, dz.right, dz.left, delay=case.delay,
+            loop="predictor", Ts=float(p.Ts), filter=design_filter(case))
     return out
 
 

@@ -88,12 +88,12 @@ def test_compiled_steps_give_the_same_numbers():
     from receptance.studies.cases import load_case
 
     case = load_case("case3")
-    s = case["simulation"]
+    s = case.simulation
     runs = []
     for compiled in (False, True):
         ctl = build_controller(case, compiled=compiled)
-        runs.append(simulate(build_plant(case), ctl, t_final=1.5, h=s["step"], x0=s["x0"],
-                             xdot0=s["xdot0"]))
+        runs.append(simulate(build_plant(case), ctl, t_final=1.5, h=s.step, x0=s.x0,
+                             xdot0=s.xdot0))
     a, b = runs
     assert np.max(np.abs(a.x - b.x)) <= 1e-12
     assert np.max(np.abs(a.right - b.right)) <= 1e-12

@@ -298,10 +298,10 @@ def test_compiled_controller_state_is_the_numpy_state(name, steps):
 
 
 def _simulate(case, engine, compiled_, t_final):
-    s = case["simulation"]
+    s = case.simulation
     ctl = build_controller(case, compiled=compiled_)
-    r = simulate(build_plant(case), ctl, t_final=t_final, h=s["step"], x0=s["x0"],
-                 xdot0=s["xdot0"], engine=engine)
+    r = simulate(build_plant(case), ctl, t_final=t_final, h=s.step, x0=s.x0,
+                 xdot0=s.xdot0, engine=engine)
     assert r.info["engine"] == engine
     return ctl
 

@@ -184,12 +184,14 @@ def test_value_reads_a_dotted_key_through_the_attributes():
             case.value(bad)
 
 
-def test_string_key_view_matches_attributes():
-    # compatibility view for code not yet reading attributes
+def test_no_string_key_view_a_typo_is_an_attribute_error():
+    # the tables are attributes only; dotted keys a user gives go through case.value
     case = load_case("case1")
-    assert case["plant"]["delay"] == case.plant.delay
-    assert case["plant.dead_zone"]["right"] is case.plant.dead_zone.right
-    assert case.has("plant.dead_zone") and not case.has("simulation.noise")
-    assert case["simulation.noise"]["seed"] == 0 and not case["simulation.noise"]["_present"]
-    with pytest.raises(KeyError):
-        case["plant.mass"]
+    assert case.value("plant.delay") == case.plant.delay == 5.0
+    assert case.value("plant.dead_zone.right") is case.plant.dead_zone.right
+    assert case.plant.dead_zone is not None and case.simulation.noise is None
+    with pytest.raises(TypeError):
+        case["plant"]  # no string-key view
+    assert not hasattr(case, "has")
+    with pytest.raises(AttributeError):
+        case.plant.mass  # noqa: B018

@@ -30,8 +30,8 @@ def test_derive_case_changes_removes_and_validates():
     case = load_case("case1")
     v = derive_case(case, {"plant.delay": 0.0, "compensation.kind": "none",
                            "plant.dead_zone": None})
-    assert v.delay == 0.0 and v["compensation"]["kind"] == "none"
-    assert not v.has("plant.dead_zone") and case.has("plant.dead_zone")  # original untouched
+    assert v.delay == 0.0 and v.compensation.kind == "none"
+    assert v.plant.dead_zone is None and case.plant.dead_zone is not None  # original untouched
     assert case.delay == 5.0
     assert v.name == case.name and v.source == case.source
     assert derive_case(case, {}) is case

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from receptance.errors import CaseFileError, ReceptanceError
-from receptance.studies.cases.schema import SCHEMA, children, plain, section, validate_raw
+from receptance.studies.cases.schema import SCHEMA, children, plain, validate_raw
 
 if TYPE_CHECKING:
     from receptance.models.system import SecondOrderSystem
@@ -402,35 +402,6 @@ class Case:
             if node is None:
                 return None
         return getattr(node, leaf) if path else getattr(self, leaf)
-
-    # ------------------------------------------------------- compatibility (string keys)
-    def __getitem__(self, path: str) -> dict[str, Any]:
-        """The table ``path`` as a dict of its keys (compatibility; read the attributes).
-
-        ``case["plant.dead_zone"]["right"]`` is ``case.plant.dead_zone.right``. The dict
-        is a fresh copy (with ``"_present"``: whether the table was given); an absent
-        table gives the schema defaults, as before the case was typed.
-        """
-        if path not in SCHEMA:
-            raise KeyError(path)
-        spec: Any = self
-        for part in path.split(".") if path else []:
-            spec = None if spec is None else getattr(spec, part)
-        out: dict[str, Any] = {"_present": self.has(path)}
-        for key, (_, _, default) in SCHEMA[path].items():
-            out[key] = copy.deepcopy(default) if spec is None else getattr(spec, key)
-        if path == "":
-            out["name"] = self.raw.get("name")  # as given (None: the file stem is the name)
-        return out
-
-    def has(self, path: str) -> bool:
-        """Whether the table ``path`` was given (compatibility; test the attribute for None).
-
-        ``case.has("plant.dead_zone")`` is ``case.plant.dead_zone is not None``.
-        """
-        if path not in SCHEMA:
-            raise KeyError(path)
-        return section(self.raw, path) is not None
 
     # ---------------------------------------------------------------- derived models
     @property
