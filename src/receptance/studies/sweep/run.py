@@ -705,12 +705,68 @@ def run_sweep(
     if not isinstance(case, Case):
         raise CaseFileError(f"run_sweep needs a Case (load_case(...)), got {type(case).__name__}")
     ev = get_evaluator(evaluator)
+    _check_where(workers, scheduler, dask_local)
+    plan = _plan(case, ev, grid, random, samples, seed, batch_size)
+    out = Path(out)
+    if out.suffix == ".parquet":
+        out = out.with_suffix(".csv")
+    if resume and out.exists():
+        done = _resume(out, plan)
+    else:
+        done = set()
+        _start_file(out, plan, case.name)
+    todo = [b for b in plan.batches if not set(b.ids) <= done]
+    bar = _Progress(plan.n, len(done), progress)
+    t0 = time.perf_counter()
+    runner, where = _runner(plan, case.source, todo, ev, workers, scheduler, dask_local)
+    try:
+        new = _write_rows(out, plan, runner, done, bar)
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    result = _result(case, plan, grid, out, ev, where, new, elapsed, resume)
+    if len(result) == plan.n:
+        _write_parquet(result.table, out.with_suffix(".parquet"))
+    return result
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What a sweep will run: its scenarios, batches, CSV columns and fingerprint."""
+
+    scen: Scenarios
+    text: str
+    seed: int
+    batches: list[Batch]
+    columns: list[str]
+    metric_cols: list[str]
+    fingerprint: dict[str, Any]
+
+    @property
+    def n(self) -> int:
+        return len(self.scen)
+
+
+def _check_where(workers: int, scheduler: str | None, dask_local: int | None) -> None:
+    """Check the arguments that choose where the batches run."""
     if scheduler is not None and dask_local is not None:
         raise CaseFileError("give either scheduler (a running cluster) or dask_local, not both")
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise CaseFileError(f"workers must be a whole number >= 1, got {workers!r}")
     if dask_local is not None and (int(dask_local) != dask_local or dask_local < 1):
         raise CaseFileError(f"dask_local must be a whole number >= 1, got {dask_local!r}")
+
+
+def _plan(
+    case: Case,
+    ev: Any,
+    grid: list[str] | tuple[str, ...],
+    random: list[str] | tuple[str, ...],
+    samples: int | None,
+    seed: int,
+    batch_size: int | None,
+) -> _Plan:
+    """Scenarios, batches (every group's case validated), columns and the fingerprint."""
     scen = make_scenarios(case, grid, random, samples, seed)
     n = len(scen)
     if batch_size is None:
@@ -727,9 +783,6 @@ def run_sweep(
         columns.append("noise_seed")
     metric_cols = list(ev.columns(case))
     columns += metric_cols
-    out = Path(out)
-    if out.suffix == ".parquet":
-        out = out.with_suffix(".csv")
     fingerprint = {
         "format": _FORMAT,
         "case": hashlib.sha256(text.encode()).hexdigest(),
@@ -741,75 +794,111 @@ def run_sweep(
         "evaluator": repr(ev),
         "columns": columns,
     }
-    done: set[int] = set()
-    if resume and out.exists():
-        meta_file = _meta_path(out)
-        meta = json.loads(meta_file.read_text()) if meta_file.exists() else None
-        if meta is None or meta.get("fingerprint") != fingerprint:
-            raise CaseFileError(
-                f"{out} was written by a different sweep (case, specs, seed, batch size or "
-                "evaluator differ); run without resume to start again, or with the same "
-                "arguments to complete it"
-            )
-        rows, header = _read_rows(out)
-        if header != columns:
-            raise CaseFileError(f"{out}: unexpected columns; run without resume to start again")
-        # drop a partial last line left by an interruption
-        data = out.read_bytes()
-        with open(out, "r+b") as fh:
-            fh.truncate(data.rfind(b"\n") + 1)
-        done = {int(r[0]) for r in rows}
-    else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "w", newline="", encoding="utf-8") as fh:
-            csv.writer(fh).writerow(columns)
-        _meta_path(out).write_text(json.dumps(
-            {"fingerprint": fingerprint, "case_name": case.name,
-             "grid_shape": list(scen.grid_shape)}, indent=1))
-    todo = [b for b in batches if not set(b.ids) <= done]
-    by_index = {b.index: b for b in batches}
-    bar = _Progress(n, len(done), progress)
-    t0 = time.perf_counter()
-    new = 0
+    return _Plan(scen, text, int(seed), batches, columns, metric_cols, fingerprint)
+
+
+def _resume(out: Path, plan: _Plan) -> set[int]:
+    """Check that ``out`` holds this sweep, drop a partial last line; the ids it has."""
+    meta_file = _meta_path(out)
+    meta = json.loads(meta_file.read_text()) if meta_file.exists() else None
+    if meta is None or meta.get("fingerprint") != plan.fingerprint:
+        raise CaseFileError(
+            f"{out} was written by a different sweep (case, specs, seed, batch size or "
+            "evaluator differ); run without resume to start again, or with the same "
+            "arguments to complete it"
+        )
+    rows, header = _read_rows(out)
+    if header != plan.columns:
+        raise CaseFileError(f"{out}: unexpected columns; run without resume to start again")
+    # drop a partial last line left by an interruption
+    data = out.read_bytes()
+    with open(out, "r+b") as fh:
+        fh.truncate(data.rfind(b"\n") + 1)
+    return {int(r[0]) for r in rows}
+
+
+def _start_file(out: Path, plan: _Plan, case_name: str) -> None:
+    """A new CSV with its header, and the metadata file that lets it be resumed."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerow(plan.columns)
+    _meta_path(out).write_text(json.dumps(
+        {"fingerprint": plan.fingerprint, "case_name": case_name,
+         "grid_shape": list(plan.scen.grid_shape)}, indent=1))
+
+
+def _runner(
+    plan: _Plan,
+    source: str,
+    todo: list[Batch],
+    ev: Any,
+    workers: int,
+    scheduler: str | None,
+    dask_local: int | None,
+) -> tuple[Iterator[tuple], str]:
+    """The (lazy) results of ``todo`` on Dask, local processes or here; where they run."""
     if scheduler is not None or dask_local is not None:
-        runner = _dask(text, case.source, todo, ev, scheduler, dask_local)
-        where = f"dask {scheduler or f'LocalCluster({dask_local})'}"
-    elif workers > 1:
-        runner = _processes(text, case.source, todo, ev, int(workers))
-        where = f"{workers} processes"
-    else:
-        runner = _serial(text, case.source, todo, ev)
-        where = "this process"
-    try:
-        with open(out, "a", newline="", encoding="utf-8") as fh:
-            for index, metrics in runner:
-                b = by_index[index]
-                buf = io.StringIO()
-                w = csv.writer(buf)
-                for j, sid in enumerate(b.ids):
-                    if sid in done:
-                        continue
-                    o = scen.overrides(sid)
-                    row = [sid, b.index, *(o[k] for k in scen.keys)]
-                    if scen.noise_seeds is not None:
-                        row.append(scen.noise_seeds[sid])
-                    row += [metrics[c][j] for c in metric_cols]
-                    w.writerow([_fmt(v) for v in row])
-                    done.add(sid)
-                    new += 1
-                fh.write(buf.getvalue())
-                fh.flush()
-                bar.advance(len(b.ids))
-    finally:
-        bar.close()
-    elapsed = time.perf_counter() - t0
-    table = read_table(out)
+        runner = _dask(plan.text, source, todo, ev, scheduler, dask_local)
+        return runner, f"dask {scheduler or f'LocalCluster({dask_local})'}"
+    if workers > 1:
+        return _processes(plan.text, source, todo, ev, int(workers)), f"{workers} processes"
+    return _serial(plan.text, source, todo, ev), "this process"
+
+
+def _write_rows(
+    out: Path, plan: _Plan, runner: Iterator[tuple], done: set[int], bar: _Progress
+) -> int:
+    """Append one CSV row per new scenario as batches arrive (adds them to ``done``).
+
+    Returns
+    -------
+    int
+        Scenarios written.
+    """
+    scen = plan.scen
+    by_index = {b.index: b for b in plan.batches}
+    new = 0
+    with open(out, "a", newline="", encoding="utf-8") as fh:
+        for index, metrics in runner:
+            b = by_index[index]
+            buf = io.StringIO()
+            w = csv.writer(buf)
+            for j, sid in enumerate(b.ids):
+                if sid in done:
+                    continue
+                o = scen.overrides(sid)
+                row = [sid, b.index, *(o[k] for k in scen.keys)]
+                if scen.noise_seeds is not None:
+                    row.append(scen.noise_seeds[sid])
+                row += [metrics[c][j] for c in plan.metric_cols]
+                w.writerow([_fmt(v) for v in row])
+                done.add(sid)
+                new += 1
+            fh.write(buf.getvalue())
+            fh.flush()
+            bar.advance(len(b.ids))
+    return new
+
+
+def _result(
+    case: Case,
+    plan: _Plan,
+    grid: list[str] | tuple[str, ...],
+    out: Path,
+    ev: Any,
+    where: str,
+    new: int,
+    elapsed: float,
+    resume: bool,
+) -> SweepResult:
+    """The sweep as read back from ``out``, with its grid and run information."""
+    scen = plan.scen
     grid_values = {}
     for g in grid:
         key = g.split("=", 1)[0].strip()
         grid_values[key] = sorted(set(scen.values[key]), key=scen.values[key].index)
-    result = SweepResult(
-        table=table,
+    return SweepResult(
+        table=read_table(out),
         keys=list(scen.keys),
         grid_shape=scen.grid_shape,
         grid_values=grid_values,
@@ -817,21 +906,18 @@ def run_sweep(
         case_name=case.name,
         out=out,
         info={
-            "seed": int(seed),
+            "seed": plan.seed,
             "specs": scen.specs,
             "evaluator": ev.name,
             "runner": where,
-            "batches": len(batches),
-            "groups": len({b.group for b in batches}),
+            "batches": len(plan.batches),
+            "groups": len({b.group for b in plan.batches}),
             "new_scenarios": new,
-            "resumed_scenarios": n - new if resume else 0,
+            "resumed_scenarios": plan.n - new if resume else 0,
             "elapsed_s": elapsed,
             "scenarios_per_s": new / elapsed if elapsed > 0 else None,
         },
     )
-    if len(result) == n:
-        _write_parquet(table, out.with_suffix(".parquet"))
-    return result
 
 
 def _check_extremes(case: Case, text: str, scen: Scenarios, batch_keys: tuple[str, ...]) -> None:
