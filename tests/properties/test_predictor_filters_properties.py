@@ -28,9 +28,14 @@ def test_continuous_interpolation_holds(tau, tau_f, w):
     except DesignError as exc:  # only for ill-conditioning, never for valid input
         assert "ill-conditioned" in str(exc)
         return
-    scale = np.abs((1j * tau_f * np.asarray(w) + 1) ** (2 * len(w) + 1)) + 1
+    # Absolute bounds by the number of resonances (docs/validation.md): over this domain the
+    # largest residuals found (60000 random draws, then a differential-evolution search) are
+    # 1.1e-15 (one), 2.1e-10 (two), 3.4e-5 (three, at w = 0.17, 19.76, 19.97, tau_f = 1.99,
+    # tau = 6.7: a low resonance beside two close high ones); the bounds leave a margin of
+    # 30-100. The old bound, 1e-7 |(j tau_f w + 1)^(2k+1)|, reached 1e4. A wrong coefficient
+    # gives O(1).
     res = check_interpolation(f)["interpolation"]
-    assert np.all(res <= 1e-7 * scale)
+    assert np.all(res <= {0: 0.0, 1: 1e-13, 2: 1e-8, 3: 1e-3}[len(w)])
     assert abs(f(0.0) - 1) < 1e-12
     assert f.order == 2 * len(w)
     # strictly proper with all k + 1 poles at -1/tau_f: stable
