@@ -221,7 +221,19 @@ def test_python_control_subclass_and_cross_check():
     assert DZ(0.7) == pytest.approx(0.2) and DZ(-0.3) == 0.0
     A = np.linspace(0.3, 4.0, 25)
     ours = describing_function(A, 0.5)
+    # dispatch only: control.describing_function calls our subclass's method (our own formula)
     np.testing.assert_allclose(control.describing_function(DZ, A).real, ours, atol=1e-15)
+    # independent: python-control's own closed form for saturation, since a unit-slope dead
+    # zone is u - sat(u) with the same break points, so N_dz = 1 - N_sat
+    sat = control.saturation_nonlinearity(0.5)
+    np.testing.assert_allclose(1 - control.describing_function(sat, A), ours, atol=1e-14)
+    with pytest.warns(UserWarning, match="asymmetric"):
+        sat_asym = control.saturation_nonlinearity(0.9, -0.75)
+    big = A[A > 0.9]  # its closed form assumes A beyond both break points
+    np.testing.assert_allclose(
+        1 - control.describing_function(sat_asym, big).real,
+        describing_function(big, 0.9, 0.75), atol=1e-14,
+    )
     # python-control's generic numerical integration of the same map (a plain-Python copy of
     # eq. 2.33, so that the 4000-point rectangle rule is quick)
     generic = control.describing_function(
