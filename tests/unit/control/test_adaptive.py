@@ -154,14 +154,16 @@ def _p_norm_bruteforce(K, Ts, d):
 
 @pytest.mark.parametrize(
     "K,Ts,d,nd,rho",
-    [(0.15, 0.1, 50, 107.5, 0.990), (0.45, 0.001, 100, 104, 0.9995), (0.3, 0.1, 10, 13.3, 0.950)],
+    # docs/validation.md's figures (ERRATA E11 rounds them to 107.5, 104, 13.3; 0.990, ...)
+    [(0.15, 0.1, 50, 107.51, 0.98994), (0.45, 0.001, 100, 104.23, 0.99953),
+     (0.3, 0.1, 10, 13.26, 0.94978)],
 )
 def test_small_gain_numbers_of_errata_e11(K, Ts, d, nd, rho):
     rep = small_gain_check(K, Ts, d)
     assert rep.stable and not rep.satisfied
-    assert rep.norm_times_d == pytest.approx(nd, rel=6e-3)
+    assert rep.norm_times_d == pytest.approx(nd, abs=5e-3)  # to the printed 2 decimals
     assert rep.norm_times_d >= _p_norm_bruteforce(K, Ts, d) * (1 - 1e-9)
-    assert rep.spectral_radius == pytest.approx(rho, abs=6e-4)
+    assert rep.spectral_radius == pytest.approx(rho, abs=5e-6)  # to the printed 5 decimals
     assert "sufficient" in rep.text and "converge" in rep.text
     assert rep.to_dict()["norm_times_d"] == rep.norm_times_d
 
