@@ -75,8 +75,9 @@ def test_case3_gains_with_corrected_mass(sys3):
 def test_case3_printed_mass_gives_other_gains():
     s = SecondOrderSystem(CASE3_M_PRINTED, CASE3_C, CASE3_K, [1, 0])
     d = partial_assignment(s, [s.poles[2]], ["-10+20j"])
-    np.testing.assert_allclose(d.F, [[-0.330, 0.315]], atol=1e-3)
-    np.testing.assert_allclose(d.G, [[11.78, -12.66]], atol=1e-2)
+    # docs/validation.md's figures, to their 4 decimals (the printed mass is ERRATA E38)
+    np.testing.assert_allclose(d.F, [[-0.3304, 0.3148]], atol=5e-5)
+    np.testing.assert_allclose(d.G, [[11.7847, -12.6607]], atol=5e-5)
 
 
 def test_case4_sampled_design_reproduces_printed_gains(sys4):
@@ -92,14 +93,15 @@ def test_case4_sampled_design_reproduces_printed_gains(sys4):
     assert np.all(d.target_residuals < 1e-10)
     # the printed gains in the continuous loop place the pair elsewhere (E19)
     cl = closed_loop_poles(sys4, d.F, d.G)
-    assert np.min(np.abs(cl - (-0.914 + 2.402j))) < 2e-3
+    assert np.min(np.abs(cl - (-0.914281 + 2.402245j))) < 1e-6  # validation.md's digits
 
 
 def test_case4_continuous_design_differs(sys4):
     lam3 = sys4.poles[2]
     d = partial_assignment(sys4, [lam3], [complex(-1, lam3.imag)])
-    np.testing.assert_allclose(d.F, [[-44.83, -5.14, -8.11]], atol=5e-3)
-    np.testing.assert_allclose(d.G, [[-18.95, 5.36, -2.20]], atol=5e-3)
+    # docs/validation.md's figures, to their 4 decimals
+    np.testing.assert_allclose(d.F, [[-44.8334, -5.1375, -8.1134]], atol=5e-5)
+    np.testing.assert_allclose(d.G, [[-18.9510, 5.3578, -2.2036]], atol=5e-5)
     cl = closed_loop_poles(sys4, d.F, d.G)
     assert nearest_rel(cl, [complex(-1, lam3.imag), *sys4.poles[:2], *sys4.poles[4:]]) < 1e-9
 
