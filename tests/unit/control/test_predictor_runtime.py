@@ -280,6 +280,13 @@ def test_case1_initial_conditions_exact_and_converging_in_h(case1):
     assert np.all(z[:-1] / z[1:] > 1.6), errs  # first order in h (v is held over h)
     assert np.all(f < z), errs  # a linear hold on e filters it more accurately
     assert z[-1] < 0.05 * np.max(np.abs(v_cont))
+    # and the naive Smith property x_tau(t) = x_0(t - tau), x_0 the delay-free state-feedback
+    # loop from the same initial state, misses by 2.584 at h = 0.1 (E30's 2.58; validation.md)
+    h, d = 0.1, 50
+    out = linear_loop(sys1, ContinuousFSP(sys1, 5.0, filt, 0.0, h), F, G, 5.0, 300,
+                      x0=x0, xdot0=xd0)
+    xs, _ = delay_free_loop(sys1, h, F, G, 300, xi0=np.r_[x0, xd0])
+    assert np.max(np.abs(out.x[d:, 0] - xs[:-d, :2])) == pytest.approx(2.584, abs=5e-4)
 
 
 def test_plain_smith_predictor_v_equals_delay_free_state_feedback(case1):
