@@ -132,6 +132,15 @@ def test_case1_model_error_and_noise_point():
     assert _within(r.right[late].mean(axis=0), 0.9, 0.35)
     assert _within(r.left[late].mean(axis=0), 0.75, 0.35)
     assert r.max_abs_x_last10()[0] < 0.25 * 3.0
+    # finding N3 (validation.md): the bias is upwards in every realisation; over seeds 0-19
+    # the second-half means are b_r 0.98-1.13, b_l 0.84-0.99 (+9 % / +13 % at least)
+    many = simulate_case(load_case("case1", me + ["simulation.noise.power=1e-3"]),
+                         batch_overrides={"simulation.noise.seed": list(range(20))})
+    late = many.t > 0.5 * many.t[-1]
+    br, bl = many.right[late].mean(axis=0), many.left[late].mean(axis=0)
+    assert br.size == bl.size == 20
+    assert np.all(br > 1.05 * 0.9) and np.all(bl > 1.05 * 0.75)
+    assert np.mean(br) > 1.1 * 0.9 and np.mean(bl) > 1.1 * 0.75
     quiet = simulate_case(load_case("case1", me + ["simulation.noise.power=1e-8"]))
     right, left = quiet.final_estimates()
     assert _within(right, 0.9, 0.02) and _within(left, 0.75, 0.02)
