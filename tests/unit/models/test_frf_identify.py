@@ -70,7 +70,8 @@ def test_case3_poles_within_half_percent_at_one_percent_noise(fit3):
     np.testing.assert_allclose(true, [-1.1964 + 7.3250j, -1.0381 + 38.2119j], atol=1e-3)
     found = fit3.model.poles
     assert found.size == 2  # chosen by the automatic rule, no n_modes given
-    assert np.all(match_poles(found, true) < 0.005)
+    # 0.05 %: twice the worst of docs/frf.md's 1 %-noise study (0.0268 %); here 0.0097 %
+    assert np.all(match_poles(found, true) < 5e-4)
     # the damping (real part), the hard part, is also good
     np.testing.assert_allclose(np.sort(found.real), np.sort(true.real), rtol=0.02)
 
@@ -79,7 +80,8 @@ def test_chain_poles_within_half_percent_at_one_percent_noise(fit_chain):
     true = upper_poles(chain())
     found = fit_chain.model.poles
     assert found.size == 5
-    assert np.all(match_poles(found, true) < 0.005)
+    # 0.01 %: three times the worst of docs/frf.md's 1 %-noise study (0.0033 %); here 0.0016 %
+    assert np.all(match_poles(found, true) < 1e-4)
 
 
 @pytest.mark.parametrize("seed", [10, 11, 12])
@@ -239,7 +241,7 @@ def _nearest(values: np.ndarray, x: complex) -> complex:
     return complex(values[np.argmin(np.abs(values - x))])
 
 
-def _check_design(true: SecondOrderSystem, model, move_true, targets):
+def _check_design(true: SecondOrderSystem, model, move_true, targets, assigned_tol, kept_tol):
     move = [_nearest(model.poles, x) for x in move_true]
     design = partial_assignment(model, move=move, to=targets)
     closed = true.closed_loop(design.F, design.G).poles
@@ -247,8 +249,8 @@ def _check_design(true: SecondOrderSystem, model, move_true, targets):
     kept = np.array(
         [x for x in upper_poles(true) if np.min(np.abs(np.asarray(move_true) - x)) > 1e-6]
     )
-    assert np.all(match_poles(closed, wanted) < 0.02), (closed, wanted)
-    assert np.all(match_poles(closed, kept) < 0.02), (closed, kept)
+    assert np.all(match_poles(closed, wanted) < assigned_tol), (closed, wanted)
+    assert np.all(match_poles(closed, kept) < kept_tol), (closed, kept)
     # and the model's own prediction of the loop is what was asked (no spillover in the model)
     return closed
 
@@ -256,13 +258,28 @@ def _check_design(true: SecondOrderSystem, model, move_true, targets):
 def test_partial_assignment_from_measured_case3(fit3):
     # the design of case3.toml: move the 38.2 rad/s pair to -10 +- 20j
     true = case3()
-    _check_design(true, fit3.model, [upper_poles(true)[1]], [-10 + 20j])
+    # twice the worst of docs/frf.md's 1 %-noise study (0.14 %, 0.91 %); here 0.10 %, 0.73 %
+    _check_design(true, fit3.model, [upper_poles(true)[1]], [-10 + 20j], 3e-3, 0.02)
 
 
 def test_partial_assignment_from_measured_chain(fit_chain):
     true = chain()
     lam = upper_poles(true)
-    _check_design(true, fit_chain.model, [lam[0], lam[1]], [-0.6 + 2.8j, -0.8 + 8.0j])
+    # about twice the worst of the 1 %-noise study (0.0425 %, 0.0176 %); here 0.016 %, 0.008 %
+    _check_design(true, fit_chain.model, [lam[0], lam[1]], [-0.6 + 2.8j, -0.8 + 8.0j],
+                  1e-3, 5e-4)
+
+
+def test_documented_realisation_gives_the_documented_errors():
+    # docs/validation.md and docs/frf.md print one realisation (1 % noise, seed 2022, as in
+    # examples/measured_frf.py); their figures, to the printed digits (1 % relative)
+    true = case3()
+    fit = identify(synthetic_frf(true, *CASE3_BAND, noise=0.01, seed=2022))
+    lam = upper_poles(true)
+    assert match_poles(fit.model.poles, lam) == pytest.approx([6.3e-5, 2.6e-5], rel=0.01)
+    closed = _check_design(true, fit.model, [lam[1]], [-10 + 20j], 3e-3, 0.02)
+    assert match_poles(closed, [-10 + 20j])[0] == pytest.approx(6.4e-4, rel=0.01)
+    assert match_poles(closed, lam[:1])[0] == pytest.approx(2.316e-3, rel=0.01)
 
 
 # ------------------------------------------------------------- noise study and figures
@@ -287,7 +304,8 @@ def test_noise_study_errors_grow_with_noise(study):
     med = np.median(study.pole_error, axis=1)
     assert med[0] < med[1] < med[2]
     assert np.median(study.assigned_error[2]) > np.median(study.assigned_error[0])
-    assert np.all(study.assigned_error[:2] < 0.02) and np.all(study.spillover_error[:2] < 0.02)
+    # noise 0.1 % and 1 %: the design tolerances above (worst here 0.12 %, 0.61 %)
+    assert np.all(study.assigned_error[:2] < 3e-3) and np.all(study.spillover_error[:2] < 0.02)
     rows = study.rows()
     assert [r["noise"] for r in rows] == [0.001, 0.01, 0.05]
     table = study.table()

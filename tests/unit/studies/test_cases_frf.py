@@ -27,13 +27,20 @@ def test_design_from_measured_frf_places_poles_on_true_plant(tmp_path):
     path, true = _case3_with_frf(tmp_path, noise=0.01)
     case = load_case(path)
     assert case.measured_model is not None
-    result = design_case(case)
-    cl = closed_loop_poles(true, result.design.F, result.design.G)
-    target = -10 + 20j
-    assert np.min(np.abs(cl - target)) / abs(target) < 0.02
-    kept = true.poles[:2]
-    for lam in kept:
-        assert np.min(np.abs(cl - lam)) / abs(lam) < 0.02
+    from receptance.studies.design import design_gains
+
+    # design_gains(case) designs from case.design_model, the measured model (what the
+    # controller runs); design_case's report designs from the case's M, C, K when it has them
+    # (then exact), so only the first is the check of a measured design.
+    # Tolerances: docs/validation.md, twice the worst of the 1 %-noise study (0.14 %, 0.91 %);
+    # measured here 0.026 % and 0.19 %.
+    for design in (design_gains(case), design_case(case).design):
+        cl = closed_loop_poles(true, design.F, design.G)
+        target = -10 + 20j
+        assert np.min(np.abs(cl - target)) / abs(target) < 3e-3
+        kept = true.poles[:2]
+        for lam in kept:
+            assert np.min(np.abs(cl - lam)) / abs(lam) < 0.02
 
 
 def test_measured_only_case_uses_equivalent_system(tmp_path):
