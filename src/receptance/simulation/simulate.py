@@ -656,8 +656,9 @@ class _Run:
 
 
 #: scenario-steps from which ``engine="auto"`` compiles a structure not compiled before
-#: (below it the interpreted loop is done sooner than numba compiles, ~4 s)
-AUTO_COMPILE_WORK = 200_000
+#: (numba, 2-9 s once; cached on disk, so every later run of the structure takes
+#: milliseconds); shorter runs are interpreted (Python: ~13 us per scenario-step)
+AUTO_COMPILE_WORK = 20_000
 #: scenario-steps from which a batch of 8 or more compiles the loop with 4 scenarios side
 #: by side when that is not compiled yet (~20 s instead of ~4 s; 1.7-2x faster per
 #: scenario); once compiled it is used for every batch of 8 or more
