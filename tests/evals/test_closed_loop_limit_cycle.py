@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from receptance.control.deadzone import analyze_limit_cycles
+from receptance.control.nonlinear import analyze_limit_cycles
 from receptance.studies.build import build_predictor, simulate_case
 from receptance.studies.cases import load_case
 from receptance.studies.design import design_gains

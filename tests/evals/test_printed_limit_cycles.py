@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from receptance.control.deadzone import (
+from receptance.control.nonlinear import (
     analyze_limit_cycles,
     describing_function,
 )

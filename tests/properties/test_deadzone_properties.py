@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from receptance.control.deadzone import (
+from receptance.control.nonlinear import (
     compensation_error,
     compensation_error_bound,
     dead_zone,

@@ -71,7 +71,7 @@ def test_no_module_level_import_cycle():
 def test_design_and_simulation_floors_do_not_import_matplotlib():
     code = ("import sys\n"
             "import receptance.control.assign, receptance.control.controller\n"
-            "import receptance.control.deadzone, receptance.control.predictor\n"
+            "import receptance.control.nonlinear, receptance.control.predictor\n"
             "import receptance.simulation.simulate, receptance.studies.build\n"
             "import receptance.studies.design, receptance.models.frf.identify\n"
             "from receptance import partial_assignment, simulate, SecondOrderSystem\n"

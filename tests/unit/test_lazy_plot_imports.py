@@ -14,7 +14,7 @@ import sys
 
 from tests.unit.test_layers import _allowed_upward_imports
 
-LOWER = ("receptance.simulation.result", "receptance.control.deadzone",
+LOWER = ("receptance.simulation.result", "receptance.control.nonlinear.limit_cycles",
          "receptance.studies.sweep.run", "receptance.models.frf.modal",
          "receptance.models.frf.lscf", "receptance.models.frf.identify")
 

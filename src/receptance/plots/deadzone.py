@@ -6,7 +6,7 @@
   (like Fig. 4.41 B).
 * :func:`plot_limit_cycles` -- both side by side (what ``receptance analyze --plot`` draws).
 
-Every function takes a :class:`receptance.control.deadzone.LimitCycleAnalysis`, returns a
+Every function takes a :class:`receptance.control.nonlinear.LimitCycleAnalysis`, returns a
 :class:`matplotlib.figure.Figure` and saves a PNG when ``path`` is given. Figures are built
 without pyplot, so nothing global changes and they render headless.
 """
@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from receptance.control.deadzone import DeadZone, LimitCycleAnalysis, describing_function
+from receptance.control.nonlinear import DeadZone, LimitCycleAnalysis, describing_function
 
 __all__ = ["plot_describing_function", "plot_limit_cycles", "plot_nyquist"]
 
@@ -60,7 +60,7 @@ def plot_nyquist(
     Parameters
     ----------
     analysis : LimitCycleAnalysis
-        From :func:`receptance.control.deadzone.analyze_limit_cycles` or ``predict_limit_cycles``.
+        From :func:`receptance.control.nonlinear.analyze_limit_cycles` or ``predict_limit_cycles``.
     ax : matplotlib.axes.Axes, optional
         Draw into these axes instead of a new figure.
     path : path-like, optional
@@ -135,7 +135,7 @@ def plot_describing_function(
     Parameters
     ----------
     analysis : LimitCycleAnalysis
-        Its nonlinearity must be a single-input :class:`~receptance.control.deadzone.DeadZone`.
+        Its nonlinearity must be a single-input :class:`~receptance.control.nonlinear.DeadZone`.
     ax : matplotlib.axes.Axes, optional
         Draw into these axes instead of a new figure.
     path : path-like, optional

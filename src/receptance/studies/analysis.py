@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from receptance.control.deadzone import LOOP_KINDS, LimitCycleAnalysis, analyze_limit_cycles
+from receptance.control.nonlinear import LOOP_KINDS, LimitCycleAnalysis, analyze_limit_cycles
 from receptance.errors import CaseFileError
 from receptance.studies.cases import Case
 from receptance.studies.design import design_filter, design_gains

@@ -149,7 +149,7 @@ def compare_printed(case: Case | str | Path, studies: dict[str, StudyResult] | N
             lc = []
         if lc:
             a = lc[0]
-            src = "deadzone.analyze_limit_cycles (delay-free loop)"
+            src = "nonlinear.analyze_limit_cycles (delay-free loop)"
             rows.append(_row("Nyquist crossing of -1/N(A)", ["-10.6"], [a.crossing.real],
                              "E15: exact -10.652", src))
             rows.append(_row("limit-cycle frequency [rad/s]", ["2.53"], [a.omega], source=src))

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.control.deadzone import analyze_limit_cycles
+from receptance.control.nonlinear import analyze_limit_cycles
 from receptance.studies.build import controller_period, simulate_case
 from receptance.studies.cases import SCHEMA, Case
 from receptance.studies.catalogue import MAX_POINTS, Study, as_case, derive_case, get_study
@@ -70,7 +70,7 @@ class StudyResult:
     figures : list of FigureFile
         Empty when no output folder was given.
     analyses : dict
-        Loop name -> :class:`~receptance.control.deadzone.LimitCycleAnalysis`
+        Loop name -> :class:`~receptance.control.nonlinear.LimitCycleAnalysis`
         (``analysis`` studies).
     horizon : float
         Simulated horizon [s].

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from receptance.control import deadzone as dzm
-from receptance.control.deadzone import (
+from receptance.control import nonlinear as dzm
+from receptance.control.nonlinear import (
     DeadZone,
     compensation_error,
     compensation_error_bound,

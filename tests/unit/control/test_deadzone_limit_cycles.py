@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from receptance.control import deadzone as dzm
-from receptance.control.deadzone import (
+from receptance.control import nonlinear as dzm
+from receptance.control.nonlinear import (
     DeadZone,
     analyze_limit_cycles,
     dead_zone,

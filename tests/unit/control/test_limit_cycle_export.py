@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from receptance.control.deadzone import LimitCycleAnalysis, analyze_limit_cycles
+from receptance.control.nonlinear import LimitCycleAnalysis, analyze_limit_cycles
 from receptance.models.system import SecondOrderSystem
 from tests.conftest import CASE4
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from receptance.control.deadzone import (
+from receptance.control.nonlinear import (
     DeadZone,
     analyze_limit_cycles,
     loop_from_callable,

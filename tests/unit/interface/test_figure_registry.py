@@ -9,7 +9,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from receptance import pipeline
-from receptance.control.deadzone import analyze_limit_cycles
+from receptance.control.nonlinear import analyze_limit_cycles
 from receptance.models.system import SecondOrderSystem
 from receptance.plots import study as ps
 from receptance.simulation.result import Result
