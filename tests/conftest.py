@@ -7,6 +7,10 @@ from pathlib import Path
 # loaded 2-core machine makes scipy's expm many times slower.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# matplotlib's config and font cache (else ~/.config/matplotlib, ~/.cache/matplotlib) go to
+# this checkout's .cache too, before matplotlib is imported: the suite writes nothing in $HOME
+os.environ.setdefault("MPLCONFIGDIR",
+                      str(Path(__file__).resolve().parents[1] / ".cache" / "matplotlib"))
 
 import matplotlib  # noqa: E402
 import numpy as np  # noqa: E402
