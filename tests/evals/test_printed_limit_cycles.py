@@ -76,9 +76,9 @@ def test_predictor_loop_gives_the_larger_e16_amplitude(sys4, filt4):
     assert len(stable) == 1
     lc = stable[0]
     # ERRATA E16: harmonic balance of the predictor loop ~0.81 (vs 0.615 delay-free)
-    assert lc.amplitude == pytest.approx(0.81, abs=0.01)
+    assert lc.amplitude == pytest.approx(0.808536, abs=5e-7)  # validation.md's digits
     assert lc.amplitude > 1.25 * free.amplitude
-    assert lc.omega == pytest.approx(2.55, abs=0.01)
+    assert lc.omega == pytest.approx(2.549035, abs=5e-7)
     assert abs(1 + lc.describing_function * res.loop(np.array([lc.omega]))[0]) < 1e-9
     # the other crossing of the predictor loop is an unstable limit cycle
     others = [c for c in res.limit_cycles if not c.stable]
