@@ -15,6 +15,8 @@ def test_case3_dissertation_points():
     # is still stable there, its boundary is at +0.2x (docs/sweeps.md gives the numbers)
     case = load_case("case3", LINEAR)
     assert theory_stable(case, [{TAU: -0.19}, {TAU: 0.20}]).all()
-    hi = critical_value(case, TAU, 0.2, 0.3, xtol=0.01)
-    lo = critical_value(case, TAU, -0.19, -0.3, xtol=0.01)
-    assert 0.2 < hi < 0.3 and -0.3 < lo < -0.19
+    hi = critical_value(case, TAU, 0.2, 0.3, xtol=1e-3)
+    lo = critical_value(case, TAU, -0.19, -0.3, xtol=1e-3)
+    # validation.md N4: +0.225 and -0.235, where the true delay round(tau (1 + alpha) / h)
+    # (h = 1 ms) steps from 122 to 123 and from 77 to 76 samples
+    assert abs(hi - 0.225) <= 1e-3 and abs(lo + 0.235) <= 1e-3
