@@ -1,4 +1,4 @@
-"""The printed FSP filter coefficients of Appendix B and Chapter 4 (control/predictor.py)."""
+"""The printed FSP filter coefficients of Appendix B and Chapter 4 (control/predictor/filters.py)."""
 
 
 import numpy as np
