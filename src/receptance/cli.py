@@ -431,6 +431,25 @@ def simulate(
         con.print(f"wrote {len(written)} files to {out}")
 
 
+
+@app.command()
+def export(
+    case: CaseArg,
+    format_: Annotated[str, typer.Option("--format", help="c | json | mat")] = "c",
+    out: Annotated[str, typer.Option("--out", help="Folder for the files.")] = "export",
+    name: Annotated[str, typer.Option(help="File stem and C prefix.")] = "ctrl",
+    precision: Annotated[str, typer.Option(help="C: double | float.")] = "double",
+    set_: SetOption = None,
+) -> None:
+    """Export a case's controller as it runs in the loop: C99, JSON or MAT (docs/export.md)."""
+    from receptance.studies.build import export_case
+    from receptance.studies.cases import load_case
+
+    loaded = _guard(lambda: load_case(case, set_ or []))
+    paths = _guard(lambda: export_case(loaded, out, format_, name=name, precision=precision))
+    for p in paths:
+        typer.echo(str(p))
+
 def _short(value: Any) -> str:
     if isinstance(value, dict):
         return ", ".join(f"{k}: {_short(v)}" for k, v in value.items())

@@ -11,7 +11,9 @@ named values; the few constructs whose spelling depends on the backend go throug
   LLVM's SLP pass packs them into SIMD lanes); a per-scenario choice is a conditional
   expression;
 - ``numpy``: one lane whose values are vectors over a block of scenarios (the reference
-  engine and the controller without numba); a per-scenario choice is ``np.where``.
+  engine and the controller without numba); a per-scenario choice is ``np.where``;
+- ``c``: one scenario, a choice is ``c ? a : b``; the statements become C99
+  (:mod:`receptance.control.export`).
 
 Both renderings evaluate the same operations in the same order, so they give the same
 numbers (IEEE arithmetic, element by element).
@@ -32,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["NUMBA", "NUMPY", "Flavor", "Src", "cache_dir", "interpreted", "numba_module",
+__all__ = ["C", "NUMBA", "NUMPY", "Flavor", "Src", "cache_dir", "interpreted", "numba_module",
            "rows_of"]
 
 _lock = threading.RLock()
@@ -60,10 +62,14 @@ class Flavor:
         """``a`` where ``cond`` holds, else ``b`` (per scenario)."""
         if self.vector:
             return f"np.where({cond}, {a}, {b})"
+        if self.name == "c":
+            return f"(({cond}) ? ({a}) : ({b}))"
         return f"{a} if {cond} else {b}"
 
     def lnot(self, x: str) -> str:
         """Logical not of a per-scenario flag."""
+        if self.name == "c":
+            return f"(!{x})"
         return f"(~{x})" if self.vector else f"(not {x})"
 
     def load(self, place: str) -> str:
@@ -77,6 +83,8 @@ class Flavor:
 
 NUMBA = Flavor("numba")
 NUMPY = Flavor("numpy")
+#: C99 (one scenario; :mod:`receptance.control.export` turns the statements into C)
+C = Flavor("c")
 
 
 class Src:

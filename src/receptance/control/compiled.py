@@ -96,6 +96,25 @@ class ControllerPack:
         self.I = np.zeros(HEADER, dtype=np.int64)
         self.calls = 0
 
+    @classmethod
+    def from_arrays(cls, S: np.ndarray, P: np.ndarray, I: np.ndarray) -> ControllerPack:
+        """A pack from its three arrays (an export read back; the layout is ``I``'s).
+
+        Raises
+        ------
+        SimulationError
+            Arrays whose sizes do not fit the layout in ``I``.
+        """
+        S = np.array(S, dtype=float, order="C", ndmin=2)
+        I = np.array(I, dtype=np.int64)
+        P = np.array(P, dtype=float)
+        if I.size < HEADER or I[H_PKIND] not in PREDICTOR_KINDS.values() \
+                or I[H_EKIND] not in (E_NONE, *ESTIMATOR_KINDS.values()):
+            raise SimulationError("the packed layout I is not a receptance controller's")
+        pk = cls(S.shape[1])
+        pk.S, pk.P, pk.I = S, P, I
+        return pk
+
     # -------------------------------------------------------------- building
     def _rows(self, field: int, count: int) -> None:
         self._I[field] = self._ns

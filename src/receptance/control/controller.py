@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from receptance.control import compiled, program
+from receptance.control import compiled, export, program
 from receptance.control.adaptive import (
     FixedBreakPoints,
     Reference15Estimator,
@@ -414,6 +414,41 @@ class Controller:
         self._v, self._u = arrays["v"], arrays["u_hat"]
         self._xf, self._xdf = arrays["x_f"], arrays["xdot_f"]
         self._exc = float(state["excitation"])
+
+    # ----------------------------------------------------------------- export
+    def export(self, out_dir: Any, format: str = "c", *, name: str = "ctrl",
+               precision: str = "double", meta: dict[str, Any] | None = None) -> list[Any]:
+        """Write what runs in the loop as C99 (``name.h``, ``name.c``), JSON or MAT.
+
+        The export starts from the reset state of one scenario; see
+        :func:`receptance.control.export.export` and docs/export.md.
+
+        Parameters
+        ----------
+        out_dir : path-like
+            Folder (created if missing).
+        format : {"c", "json", "mat"}
+        name : str
+            File stem, a C identifier (the C names' prefix).
+        precision : {"double", "float"}
+            C only; ``float`` is not bit for bit with this controller.
+        meta : dict, optional
+            Where it came from (case, design, units), written into the files.
+
+        Returns
+        -------
+        list of pathlib.Path
+        """
+        return export.export(self, out_dir, format, name=name, precision=precision, meta=meta)
+
+    @staticmethod
+    def from_export(path: Any, *, compiled: bool = True) -> Any:
+        """A controller read back from a JSON or MAT export: the same commands, bit for bit.
+
+        Returns an :class:`receptance.control.export.ExportedController` (``reset``,
+        ``step``); see :func:`receptance.control.export.load_export`.
+        """
+        return export.load_export(path, compiled=compiled)
 
     # ------------------------------------------------------------------ views
     @property

@@ -32,35 +32,60 @@ _VERSION = "1"
 _sources: dict[tuple, str] = {}
 
 
+#: where a rendering reads the measurement and writes the command (Python: arrays of the batch)
+PY_IO = {"x": "x[b_0, {i}]", "xdot": "xdot[b_0, {i}]", "ubar": "ubar[b_0, {i}]",
+         "u": "u[b_0, {i}]"}
+
+
+def body(s: Src, st: dict[str, Any], io: dict[str, str]) -> None:
+    """One ``Controller.step`` of one scenario: layout and parameters, counters from ``k``,
+    the carried state in, the controller call, the state and the command out.
+
+    Parameters
+    ----------
+    s : Src
+        Where the statements go.
+    st : dict
+        The structure (:func:`receptance.control.blocks.structure`).
+    io : dict
+        Places of ``x``, ``xdot``, ``ubar`` (read) and ``u`` (written), with ``{i}`` for
+        the entry (:data:`PY_IO`); optionally ``exc``, an expression of the sample number
+        ``sq`` giving the excitation (else ``exc`` is an argument).
+    """
+    n, m = st["n"], st["m"]
+    blocks.layout(s)
+    blocks.parameters(s, st)
+    s("kn = k")
+    s("par = kn & 1")
+    s("kd = kn % dd")
+    s("kq = kn % ratio")
+    s("sq = kn // ratio")
+    if "exc" in io:  # the excitation of this sample, where the rendering computes it
+        s(f"exc = {io['exc']}")
+    for var, place in blocks.carried(st, 0):
+        s(f"{var} = {place}")
+    for i in range(n):
+        s(f"me{i}_0 = {io['x'].format(i=i)}")
+        s(f"me{n + i}_0 = {io['xdot'].format(i=i)}")
+    if st["ekind"] == K.E_REF15:
+        s("if kq == 0:")
+        with s.block():
+            for i in range(m):
+                s(f"ubr{i}_0 = {io['ubar'].format(i=i)}")
+    blocks.controller_call(s, st, 1, exc="exc")
+    s("par = (kn + 1) & 1")
+    for var, place in blocks.carried(st, 0):
+        s(f"{place} = {var}")
+    for i in range(m):
+        s(f"{io['u'].format(i=i)} = hu{i}_0")
+
+
 def _source(st: dict[str, Any], fl: Flavor) -> str:
     s = Src(fl)
-    n, m = st["n"], st["m"]
     s("def step_1(b0, S, P, I, k, exc, x, xdot, ubar, u):")
     with s.block():
-        blocks.layout(s)
-        blocks.parameters(s, st)
         s("b_0 = np.uint64(b0)")
-        s("kn = k")
-        s("par = kn & 1")
-        s("kd = kn % dd")
-        s("kq = kn % ratio")
-        s("sq = kn // ratio")
-        for var, place in blocks.carried(st, 0):
-            s(f"{var} = {place}")
-        for i in range(n):
-            s(f"me{i}_0 = x[b_0, {i}]")
-            s(f"me{n + i}_0 = xdot[b_0, {i}]")
-        if st["ekind"] == K.E_REF15:
-            s("if kq == 0:")
-            with s.block():
-                for i in range(m):
-                    s(f"ubr{i}_0 = ubar[b_0, {i}]")
-        blocks.controller_call(s, st, 1, exc="exc")
-        s("par = (kn + 1) & 1")
-        for var, place in blocks.carried(st, 0):
-            s(f"{place} = {var}")
-        for i in range(m):
-            s(f"u[b_0, {i}] = hu{i}_0")
+        body(s, st, PY_IO)
     return s.text()
 
 

@@ -28,6 +28,7 @@ from receptance.studies.cases import Case
 from receptance.studies.design import design_filter, design_gains
 
 __all__ = [
+    "export_case",
     "BATCH_KEYS",
     "build_controller",
     "build_plant",
@@ -272,3 +273,40 @@ def simulate_case(
         info={"case": case.name},
         engine=engine,  # type: ignore[arg-type]
     )
+
+
+def export_case(case: Case, out_dir: Any, fmt: str = "c", *, name: str = "ctrl",
+                precision: str = "double") -> list[Any]:
+    """Export the controller a case builds (C, JSON or MAT) with where it came from.
+
+    Parameters
+    ----------
+    case : Case
+        Its controller must be sampled: ``compensation.Ts``, ``predictor.Ts`` or
+        ``design.Ts`` gives the period.
+    out_dir : path-like
+    fmt : {"c", "json", "mat"}
+    name : str
+        File stem (a C identifier).
+    precision : {"double", "float"}
+        C only.
+
+    Returns
+    -------
+    list of pathlib.Path
+
+    Raises
+    ------
+    CaseFileError
+        The case's controller is not sampled.
+    """
+    if all(Ts is None for Ts in (case.compensation.Ts, case.predictor.Ts, case.design.Ts)):
+        raise CaseFileError(
+            "this case's controller is not sampled (no compensation.Ts, predictor.Ts or "
+            "design.Ts): give the controller's sample period to export it")
+    ctl = build_controller(case)
+    meta = {"case": case.name, "source": str(case.source), "description": case.description,
+            "dof_units": ", ".join(case.dof_units), "input_units": ", ".join(case.input_units),
+            "h": float(case.simulation.step), "delay": float(case.delay),
+            "predictor": case.predictor.kind, "compensation": case.compensation.kind}
+    return ctl.export(out_dir, fmt, name=name, precision=precision, meta=meta)
