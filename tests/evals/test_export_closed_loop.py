@@ -72,3 +72,45 @@ def test_exported_c_of_a_case_designed_from_a_measured_frf(tmp_path):
     case = load_case(tmp_path / "measured.toml")
     assert case.measured_model is not None
     _closed_loop(case, tmp_path)
+
+
+class PipeLoop(CLoop):
+    """The exported main.c example as a process: measurements in, commands out, by pipe."""
+
+    def __init__(self, proc, like):
+        super().__init__(None, like)
+        self.proc = proc
+
+    def reset(self, batch):
+        self.proc.stdin.write("reset\n")
+
+    def step(self, x, xdot, ubar=None):
+        values = [*np.ravel(x), *np.ravel(xdot)]
+        if self.needs_ubar:
+            values += list(np.ravel(ubar))
+        self.proc.stdin.write(" ".join(f"{v:.17g}" for v in values) + "\n")
+        self.proc.stdin.flush()
+        return np.array([[float(v) for v in self.proc.stdout.readline().split()]])
+
+
+def test_exported_main_example_closes_a_loop_through_a_pipe(tmp_path):
+    import subprocess
+
+    from receptance.control.export import CC_FLAGS
+
+    case = load_case("case1", ["simulation.t_final=60.0"])
+    s = case.simulation
+    export_case(case, tmp_path, "c")
+    # the documented build line
+    subprocess.run(["cc", *CC_FLAGS, "ctrl.c", "ctrl_main.c", "-o", "ctrl"], cwd=tmp_path,
+                   check=True)
+    ctl = build_controller(case)
+    kw = dict(t_final=s.t_final, h=s.step, x0=s.x0, xdot0=s.xdot0, record_every=ctl.dt)
+    py = simulate(build_plant(case), ctl, engine="compiled", **kw)
+    with subprocess.Popen([str(tmp_path / "ctrl")], stdin=subprocess.PIPE,
+                          stdout=subprocess.PIPE, text=True, bufsize=1) as proc:
+        piped = simulate(build_plant(case), PipeLoop(proc, ctl), **kw)
+        proc.stdin.close()
+        assert proc.wait(timeout=10) == 0
+    np.testing.assert_array_equal(piped.u_hat, py.u_hat)  # %.17g: doubles pass exactly
+    assert np.max(np.abs(py.u_hat)) > 1e-3

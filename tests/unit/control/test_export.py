@@ -41,7 +41,7 @@ def test_c_export_equals_the_controller_bit_for_bit(tmp_path, name, changes):
     case = load_case(name, changes)
     ctl = build_controller(case)
     paths = export_case(case, tmp_path, "c")
-    assert [p.name for p in paths] == ["ctrl.h", "ctrl.c"]
+    assert [p.name for p in paths] == ["ctrl.h", "ctrl.c", "ctrl_main.c"]
     src = paths[1].read_text()
     assert "malloc" not in src and "math.h" not in src  # no dynamic memory, no libm
     c = CController(paths[0], compile_c(paths[1]))
