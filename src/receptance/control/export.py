@@ -366,6 +366,8 @@ def export_dict(ctl: Any, meta: dict[str, Any] | None = None) -> dict[str, Any]:
         out["predictor"] = {k: v for k, v in _fields(pred.runtime_parameters()).items()}
     if est is not None and hasattr(est, "runtime_parameters"):
         out["estimator"] = {k: v for k, v in _fields(est.runtime_parameters()).items()}
+        out["estimator"].update(initial_right=np.asarray(est.right)[0],
+                                initial_left=np.asarray(est.left)[0])
     return out
 
 
@@ -384,6 +386,8 @@ def _fields(obj: Any) -> dict[str, Any]:
             elif v is None or isinstance(v, (int, float, str, bool, np.ndarray, np.generic,
                                              list, tuple)):
                 out[f.name] = v
+            elif all(hasattr(v, a) for a in ("A", "B", "C", "D")):  # a state-space block
+                out.update({f"{f.name}.{a}": np.asarray(getattr(v, a)) for a in "ABCD"})
             else:
                 out.update({f"{f.name}.{k}": x for k, x in _fields(v).items()}
                            if hasattr(v, "__dict__") else {})
