@@ -95,6 +95,9 @@ def test_json_fields_say_what_runs(tmp_path):
     assert d["meta"]["case"] == "case1" and d["meta"]["dof_units"] == "m, m"
     # the delay line: d = tau / h = 500 model states of 2n = 4 entries
     assert d["predictor"]["d"] == 500
+    assert np.shape(d["predictor"]["phi.A"]) == (12, 12)  # the 3rd-order filter on 4 channels
+    np.testing.assert_array_equal(d["estimator"]["initial_right"],
+                                  case.compensation.initial_right)
     assert len(d["packed"]["S0"]) > 500 * 4
 
 
