@@ -449,6 +449,12 @@ def export(
     paths = _guard(lambda: export_case(loaded, out, format_, name=name, precision=precision))
     for p in paths:
         typer.echo(str(p))
+    if format_ == "c":
+        import re
+
+        rows = int(re.search(r"_STATE (\d+)", paths[0].read_text()).group(1))
+        size = 8 if precision == "double" else 4
+        typer.echo(f"state: {rows} {precision}s = {rows * size} bytes (parameters are const)")
 
 def _short(value: Any) -> str:
     if isinstance(value, dict):
