@@ -582,6 +582,20 @@ def load_export(path: str | Path, *, compiled: bool = True) -> ExportedControlle
 def compile_c(source: str | Path, *, cc: str = "cc", out: str | Path | None = None) -> Path:
     """Compile an exported ``<name>.c`` into a shared library with :data:`CC_FLAGS`.
 
+    Parameters
+    ----------
+    source : path-like
+        The exported ``.c`` file (its header beside it).
+    cc : str
+        The C compiler on ``PATH``.
+    out : path-like, optional
+        The library (default: the source with ``.so``).
+
+    Returns
+    -------
+    pathlib.Path
+        The shared library (load it with :class:`CController`).
+
     Raises
     ------
     SimulationError
