@@ -269,3 +269,17 @@ def test_engine_choice_and_errors(sys1):
     for bad in ("fast", "generic"):
         with pytest.raises(SimulationError, match="engine"):
             simulate(TruePlant(sys1, 0.0), c, engine=bad, **kw)
+
+
+def test_fractional_true_delays_per_scenario(sys1):
+    """True delays between steps (the input switches inside a step), one per scenario,
+    with a whole one among them; the controller called back (interpreted) and packed."""
+    def run(engine):
+        c = Controller(np.array([[-2.0, -2.0]]), np.array([[-1.0, -1.0]]), 0.1, inverse="none")
+        plant = TruePlant(sys1, 0.05, [0.1], [0.1], alpha_tau=[0.0, 0.0137, 0.5])
+        return simulate(plant, c, t_final=30.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0],
+                        engine=engine)
+
+    a, b = run("numpy"), run("compiled")
+    _assert_identical(a, b)
+    np.testing.assert_allclose(b.delay_steps, [5.0, 5.0685, 7.5], atol=1e-12)

@@ -28,8 +28,10 @@ sensors, ctl, rec, flags, hooks)``:
 ==========  ==========================================================================
 counts      ``(j0, j1, total, c_steps, rec_steps)``: steps ``j0 <= j < j1`` of ``total``
 state       ``(xi (2n, B), uhat (m, B), tline (L, m, B))``
-plant       ``(PAd (2n, 2n, B|1), PBu (2n, m, B|1), PBd (2n, n, B|1), D (B,),
-            right (m, B), left (m, B))``
+plant       ``(PAd (2n, 2n, B|1), PBu (2n, m, B|1), PBp (2n, m, B|1), PBd (2n, n, B|1),
+            D (B,), right (m, B), left (m, B))``: ``PBp`` the input matrix of the
+            command one step older (a true delay ``(D + eps) h``, see
+            ``TruePlant.zoh_split``)
 sensors     ``(noise (K, B, 2n), nidx (steps,), sidx (B,), dout (chunk, 2n, B),
             din (chunk, n, B))`` (disturbances of this chunk, row ``j - j0``)
 ctl         ``(S, P, I, exc_tab)``: the packed controller, the excitation per sample
@@ -66,25 +68,27 @@ MAX_TERMS = 3000
 VECTOR_FROM = 8
 #: a controller object the loop calls (interpreted only)
 P_OPAQUE = -1
-_VERSION = "3"
+_VERSION = "4"
 
 
 def opaque_structure(n: int, m: int, *, shared: bool, has_noise: bool, estimates: bool,
-                     omega: bool, dout: bool, din: bool, reference: bool) -> dict[str, Any]:
+                     omega: bool, dout: bool, din: bool, reference: bool,
+                     frac: bool = False) -> dict[str, Any]:
     """The structure of a loop around a controller object the loop calls back."""
     return {"n": n, "m": m, "pkind": P_OPAQUE, "ekind": K.E_FIXED if estimates else K.E_NONE,
             "mode": 2, "project": 0, "nz": 0, "nlu": 0, "coo": ((),) * 5,
             "shared": bool(shared), "noise": bool(has_noise), "omega": bool(omega),
-            "dout": bool(dout), "din": bool(din), "reference": bool(reference)}
+            "dout": bool(dout), "din": bool(din), "reference": bool(reference),
+            "frac": bool(frac)}
 
 
 def structure(pack: K.ControllerPack, *, shared: bool, has_noise: bool, dout: bool = False,
-              din: bool = False, reference: bool = False) -> dict[str, Any]:
+              din: bool = False, reference: bool = False, frac: bool = False) -> dict[str, Any]:
     """The structure of a loop around a packed controller."""
     st = blocks.structure(pack)
     st.update(shared=bool(shared), noise=bool(has_noise),
               omega=st["ekind"] in (K.E_UIO, K.E_REF15), dout=bool(dout), din=bool(din),
-              reference=bool(reference))
+              reference=bool(reference), frac=bool(frac))
     return st
 
 
@@ -155,6 +159,9 @@ def _prologue(s: Src, st: dict[str, Any], W: int) -> None:
                 s(f"a{i}_{jj}_{w} = PAd[{i}, {jj}, {pb}]")
             for jj in range(m):
                 s(f"g{i}_{jj}_{w} = PBu[{i}, {jj}, {pb}]")
+            if st["frac"]:
+                for jj in range(m):
+                    s(f"gp{i}_{jj}_{w} = PBp[{i}, {jj}, {pb}]")
             if st["din"]:
                 for jj in range(n):
                     s(f"gd{i}_{jj}_{w} = PBd[{i}, {jj}, {pb}]")
@@ -269,9 +276,14 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
     for w in lanes:
         s(f"q_ = pos - dl_{w}")
         s(f"q_ = {fl.sel('q_ < 0', 'q_ + L', 'q_')}")
+        if st["frac"]:  # the command one step older, applied for the first eps h
+            s("q2_ = q_ - 1")
+            s(f"q2_ = {fl.sel('q2_ < 0', 'q2_ + L', 'q2_')}")
         for i in range(m):
             s(f"tline[pos, {i}, b_{w}] = ubr{i}_{w}")
             s(f"ap{i}_{w} = tline[q_, {i}, {fl.index(w)}]")
+            if st["frac"]:
+                s(f"app{i}_{w} = tline[q2_, {i}, {fl.index(w)}]")
     for w in lanes:
         if st["din"]:
             for i in range(n):
@@ -280,7 +292,8 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
             xs = ", ".join(f"x{i}_{w}" for i in range(N))
             us = ", ".join(f"ap{i}_{w}" for i in range(m))
             ds = "".join(f"di{i}_{w}, " for i in range(n)) if st["din"] else ""
-            s(f"xr_ = ref_(({xs},), ({us},), ({ds}))")
+            ups = "".join(f"app{i}_{w}, " for i in range(m)) if st["frac"] else ""
+            s(f"xr_ = ref_(({xs},), ({us},), ({ds}), ({ups}))")
             for i in range(N):
                 s(f"xn{i}_{w} = xr_[{i}]")
         else:  # the exact ZOH step
@@ -288,6 +301,9 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
                 a = " + ".join(f"a{i}_{jj}_{w} * x{jj}_{w}" for jj in range(N))
                 g = " + ".join(f"g{i}_{jj}_{w} * ap{jj}_{w}" for jj in range(m))
                 t = f"(0.0 + {a}) + (0.0 + {g})"
+                if st["frac"]:
+                    gp = " + ".join(f"gp{i}_{jj}_{w} * app{jj}_{w}" for jj in range(m))
+                    t = f"({t}) + (0.0 + {gp})"
                 if st["din"]:
                     d = " + ".join(f"gd{i}_{jj}_{w} * di{jj}_{w}" for jj in range(n))
                     t = f"({t}) + (0.0 + {d})"
@@ -336,12 +352,12 @@ import numpy as np
 _ARGS = "counts, h, limit, state, plant, sensors, ctl, rec, flags, hooks"
 #: the step functions take the arrays one by one (measured: arrays read out of tuples
 #: inside the step ran the 4-lane loop ~15 % slower)
-_FLAT = ("j0, j1, total, c_steps, rec_steps, h, limit, xi, uhat, tline, PAd, PBu, PBd, D, "
+_FLAT = ("j0, j1, total, c_steps, rec_steps, h, limit, xi, uhat, tline, PAd, PBu, PBp, PBd, D, "
          "right, left, noise, nidx, sidx, dout, din, S, P, I, exc_tab, rx, rxd, rv, ru, rub, "
          "rxf, rxdf, rr_, rl_, rom, div, div_at, div_step, hooks")
 _UNPACK = """    j0, j1, total, c_steps, rec_steps = counts
     xi, uhat, tline = state
-    PAd, PBu, PBd, D, right, left = plant
+    PAd, PBu, PBp, PBd, D, right, left = plant
     noise, nidx, sidx, dout, din = sensors
     S, P, I, exc_tab = ctl
     rx, rxd, rv, ru, rub, rxf, rxdf, rr_, rl_, rom = rec

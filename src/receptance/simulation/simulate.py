@@ -224,6 +224,42 @@ class TruePlant:
         """True delay of each scenario [s], shape (batch,)."""
         return np.broadcast_to(self.delay * (1.0 + self.alpha["alpha_tau"]), (batch,)).copy()
 
+    def delay_split(self, h: float, batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """The true delay as ``(D, eps)`` base steps: ``tau_true = (D + eps) h``, ``0 <= eps < 1``.
+
+        A fraction within 1e-9 of a whole step is that step (so a delay that is a multiple
+        of ``h`` in decimal, 5 s at 0.01 s, stays exactly 500 steps).
+        """
+        steps = self.true_delay(batch) / h
+        D = np.floor(steps + 1e-9)
+        eps = steps - D
+        eps[np.abs(eps) < 1e-9] = 0.0
+        return D.astype(np.int64), eps
+
+    def zoh_split(self, h: float, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Input matrices of a step whose input switches at ``eps h`` (a fractional delay).
+
+        Over ``[t, t + h)`` the delayed command is the older one ``u[j-D-1]`` until
+        ``t + eps h`` and ``u[j-D]`` after, so, exactly, ``xi+ = Ad xi + G0 u[j-D] +
+        G1 u[j-D-1]`` with ``G0 = Gamma((1 - eps) h)``, ``G1 = Gamma(h) - G0`` and
+        ``Gamma(s) = int_0^s e^(A r) dr Bu`` (the ZOH input matrix over ``s``). Returns
+        ``G0``, ``G1`` of shape (batch, 2n, m); a scenario with ``eps = 0`` gets
+        ``G0 = Bd`` of :meth:`zoh` and ``G1 = 0``.
+        """
+        batch = eps.shape[0]
+        N, m = 2 * self.n, self.m
+        _, Bd = self.zoh(h, batch)
+        G0 = np.array(Bd[:, :, :m])
+        G1 = np.zeros_like(G0)
+        for b in np.flatnonzero(eps > 0):
+            A, Bu = self.continuous(b if self.varies else 0)
+            aug = np.zeros((N + m, N + m))
+            aug[:N, :N], aug[:N, N:] = A, Bu[:, :m]
+            g0 = sla.expm(aug * ((1.0 - eps[b]) * h))[:N, N:]
+            G1[b] = G0[b] - g0
+            G0[b] = g0
+        return G0, G1
+
     def continuous(self, b: int) -> tuple[np.ndarray, np.ndarray]:
         """``xi' = A xi + Bu [u_bar; d]`` of scenario ``b`` (``d``: a force, shape (n,))."""
         sys_ = self.scenario_system(b)
@@ -376,7 +412,6 @@ def simulate(
     c_steps = steps_of(controller.dt, h, "the controller period")
     if c_steps < 1:
         raise SimulationError("the controller period must be >= h")
-    steps_of(plant.delay, h, "the nominal delay")
     x0 = np.asarray(x0, dtype=float)
     xdot0 = np.asarray(xdot0, dtype=float)
     for name, a in (("x0", x0), ("xdot0", xdot0)):
@@ -399,8 +434,7 @@ def simulate(
 
     # true plant
     Ad, Bd = plant.zoh(h, B)
-    tau_true = plant.true_delay(B)
-    D = np.rint(tau_true / h).astype(np.int64)
+    D, eps = plant.delay_split(h, B)
     right = np.ascontiguousarray(np.broadcast_to(plant.right, (B, m)))
     left = np.ascontiguousarray(np.broadcast_to(plant.left, (B, m)))
     xi = np.empty((B, N))
@@ -418,7 +452,8 @@ def simulate(
     if method == "reference" and engine in ("compiled", "specialised"):
         raise SimulationError(f"engine={engine!r} cannot run method='reference' (solve_ivp "
                               "steps the plant); use engine='numpy' or 'auto'")
-    run = _Run(plant, controller, pack, Ad=Ad, Bd=Bd, D=D, right=right, left=left, xi=xi,
+    run = _Run(plant, controller, pack, Ad=Ad, Bd=Bd, D=D, eps=eps, right=right, left=left,
+               xi=xi,
                h=h, total=total, c_steps=c_steps, rec_steps=rec_steps, n_rec=n_rec,
                t_final=t_final, noise=noise, input_disturbance=input_disturbance,
                output_disturbance=output_disturbance, method=method)
@@ -468,7 +503,8 @@ class _Run:
     """The arrays of one :func:`simulate` call and the loop that advances them."""
 
     def __init__(self, plant: TruePlant, controller: Any, pack: Any, *, Ad: np.ndarray,
-                 Bd: np.ndarray, D: np.ndarray, right: np.ndarray, left: np.ndarray,
+                 Bd: np.ndarray, D: np.ndarray, eps: np.ndarray, right: np.ndarray,
+                 left: np.ndarray,
                  xi: np.ndarray, h: float, total: int, c_steps: int, rec_steps: int,
                  n_rec: int, t_final: float, noise: NoiseSpec | None,
                  input_disturbance: Any, output_disturbance: Any, method: str) -> None:
@@ -477,18 +513,24 @@ class _Run:
         self.plant, self.controller, self.pack = plant, controller, pack
         self.B, self.n, self.m, self.h = B, n, m, float(h)
         self.total, self.c_steps, self.rec_steps, self.n_rec = total, c_steps, rec_steps, n_rec
-        self.D, self.right, self.left = D, right, left
+        self.D, self.eps, self.right, self.left = D, eps, right, left
         self.din_fn, self.dout_fn = input_disturbance, output_disturbance
-        shared = not plant.varies
+        frac = bool(np.any(eps > 0))  # a true delay that is not a whole number of steps
+        shared = not plant.varies and not (frac and np.ptp(eps) > 0)
         # plant matrices scenario-last: (N, N, 1) shared or (N, N, B); writeable C copies
         # everywhere (one compiled signature for every run)
         sl = slice(0, 1) if shared else slice(None)
-        PAd = np.array(np.moveaxis(Ad[sl], 0, -1), order="C")
-        PBu = np.array(np.moveaxis(Bd[sl, :, :m], 0, -1), order="C")
+        Bu = np.array(Bd[:, :, :m])
+        Bp = np.zeros((B, N, m if frac else 0))
+        if frac:
+            Bu, Bp = plant.zoh_split(h, eps)
+        PAd = np.array(np.moveaxis(np.broadcast_to(Ad, (B, N, N))[sl], 0, -1), order="C")
+        PBu = np.array(np.moveaxis(Bu[sl], 0, -1), order="C")
+        PBp = np.array(np.moveaxis(Bp[sl], 0, -1), order="C")
         PBd = np.array(np.moveaxis(Bd[sl, :, m:], 0, -1), order="C")
-        L = int(D.max()) + 1
+        L = int(D.max()) + (2 if frac else 1)
         self.state = (np.array(xi.T, order="C"), np.zeros((m, B)), np.zeros((L, m, B)))
-        self.plant_arrays = (PAd, PBu, PBd, np.array(D, dtype=np.int64),
+        self.plant_arrays = (PAd, PBu, PBp, PBd, np.array(D, dtype=np.int64),
                              np.array(right.T, order="C"), np.array(left.T, order="C"))
         if noise is not None and noise.power > 0:
             n_noise = int(np.floor(t_final / noise.sample_time + _WHOLE)) + 1
@@ -510,7 +552,7 @@ class _Run:
         self.rec = {k: np.zeros((n_rec, B, w)) for k, w in (
             ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
             ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
-        kw = dict(shared=shared, has_noise=nidx.shape[0] > 0,
+        kw = dict(shared=shared, has_noise=nidx.shape[0] > 0, frac=frac,
                   dout=output_disturbance is not None, din=input_disturbance is not None,
                   reference=method == "reference")
         self.hook = None
@@ -530,17 +572,26 @@ class _Run:
         conts = [plant.continuous(b if plant.varies else 0) for b in range(B)]
         zeros = np.zeros(self.n)
 
-        def step(xs: tuple, us: tuple, ds: tuple) -> np.ndarray:
+        eps = self.eps
+
+        def step(xs: tuple, us: tuple, ds: tuple, ups: tuple = ()) -> np.ndarray:
             x = np.stack(xs)
             u = np.stack(us)
             d = np.stack(ds) if ds else None
+            up = np.stack(ups) if ups else None  # the older input, until eps h
             out = np.empty_like(x)
             for b in range(B):
                 A, Bu = conts[b]
-                f = Bu @ np.concatenate([u[:, b], zeros if d is None else d[:, b]])
-                sol = solve_ivp(lambda _t, y, A=A, f=f: A @ y + f, (0.0, h), x[:, b],
-                                method="RK45", rtol=1e-11, atol=1e-13)
-                out[:, b] = sol.y[:, -1]
+                db = zeros if d is None else d[:, b]
+                y = x[:, b]
+                pieces = [(0.0, h, u[:, b])]
+                if up is not None and eps[b] > 0:
+                    pieces = [(0.0, eps[b] * h, up[:, b]), (eps[b] * h, h, u[:, b])]
+                for t0, t1, ub in pieces:
+                    f = Bu @ np.concatenate([ub, db])
+                    y = solve_ivp(lambda _t, y, A=A, f=f: A @ y + f, (t0, t1), y,
+                                  method="RK45", rtol=1e-11, atol=1e-13).y[:, -1]
+                out[:, b] = y
             return out
 
         return step
@@ -649,7 +700,7 @@ class _Run:
             diverged_at=div_at,
             h=float(h),
             Ts=float(self.controller.Ts),
-            delay_steps=self.D,
+            delay_steps=self.D + self.eps,
             info=info,
             **rec,
         )

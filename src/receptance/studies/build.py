@@ -25,7 +25,7 @@ from receptance.errors import CaseFileError, SimulationError
 from receptance.simulation.result import Result
 from receptance.simulation.simulate import NoiseSpec, TruePlant, simulate, steps_of
 from receptance.studies.cases import Case
-from receptance.studies.design import design_filter, design_gains
+from receptance.studies.design import design_filter, design_gains, realised_delay
 
 __all__ = [
     "export_case",
@@ -76,15 +76,15 @@ def build_predictor(case: Case, *, h: float | None = None) -> Any:
     if kind == "none" or case.delay == 0:
         return None
     h = float(case.simulation.step) if h is None else float(h)
-    filt = design_filter(case)
+    filt = design_filter(case, h=h)
     if kind == "continuous":
         # phi is discretised with a first-order hold: with the default zero-order hold the
         # cancellation 1 - phi e^{-s tau} = 0 at the undamped resonance is only O(h) exact,
         # which leaves a persistent oscillation of amplitude ~h (0.01 in Test case I at
         # h = 0.01 s; 5e-5 with the first-order hold).
-        return pr.ContinuousFSP(system, case.delay, filt, p.delta, h, hold="foh")
+        return pr.ContinuousFSP(system, realised_delay(case, h), filt, p.delta, h, hold="foh")
     if kind == "discrete":
-        return pr.DiscreteFSP(system, case.delay, filt, float(p.Ts))
+        return pr.DiscreteFSP(system, realised_delay(case, float(p.Ts)), filt, float(p.Ts))
     raise CaseFileError(f"unknown predictor kind {kind!r}")  # pragma: no cover
 
 
@@ -107,7 +107,8 @@ def build_estimator(case: Case, Ts: float, *, initial: dict[str, Any] | None = N
     l0 = np.zeros(m) if l0 is None else l0
     if kind == "uio":
         return UIOEstimator.from_system(
-            case.controller_model, case.delay, Ts, c.gain_right, c.gain_left, r0, l0
+            case.controller_model, realised_delay(case, Ts), Ts, c.gain_right, c.gain_left,
+            r0, l0
         )
     if kind == "reference15":
         return Reference15Estimator(Ts, c.gain_right, c.gain_left, r0, l0)

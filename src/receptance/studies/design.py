@@ -26,6 +26,7 @@ __all__ = [
     "design_case",
     "design_filter",
     "design_gains",
+    "realised_delay",
 ]
 
 
@@ -95,19 +96,55 @@ def _snap_to_poles(values: np.ndarray, poles: np.ndarray, rtol: float = 0.05) ->
     return np.asarray(out)
 
 
-def design_filter(case: Case, system: Any = None) -> Any:
+def realised_delay(case: Case, step: float) -> float:
+    """The nominal delay as a block of the controller realises it: whole steps of ``step``.
+
+    The controller's delay lines count whole steps (the continuous FSP's of ``h``, the
+    discrete FSP's and the UIO's of ``Ts``), so a nominal delay that is not a multiple of
+    the block's step is rounded to the nearest one (half a step at most; the true plant
+    keeps the exact delay, so the difference acts as a delay error ``alpha_tau``).
+
+    Parameters
+    ----------
+    case : Case
+    step : float
+        The block's step [s].
+
+    Returns
+    -------
+    float
+        ``round(delay / step) * step`` [s] (the delay itself when it is a multiple).
+    """
+    tau = float(case.delay)
+    steps = round(tau / step)
+    if abs(tau / step - steps) < 1e-9 * max(1.0, abs(tau / step)):
+        return tau
+    return steps * float(step)
+
+
+def design_filter(case: Case, system: Any = None, h: float | None = None) -> Any:
     """The FSP filter of ``[predictor]``: ``phi(s)`` (Appendix B.1), ``phi(z)`` (B.2), or None.
 
     The discrete filter cancels every plant pole with ``Re >= 0`` (mapped to ``exp(lambda Ts)``).
-    """
+    Both are designed for the delay the predictor realises (:func:`realised_delay`).
 
+    Parameters
+    ----------
+    case : Case
+    system : ReceptanceModel, optional
+        The model the filter cancels poles of (default: the case's design model).
+    h : float, optional
+        The continuous FSP's step (default ``simulation.step``): its delay line realises
+        whole steps of ``h`` (the discrete FSP's: of ``predictor.Ts``).
+    """
     p = case.predictor
     model = case.design_model if system is None else system
     if p.kind == "continuous":
-        return pr.design_continuous_filter(case.delay, p.tau_f, p.resonances)
+        h = float(case.simulation.step) if h is None else float(h)
+        return pr.design_continuous_filter(realised_delay(case, h), p.tau_f, p.resonances)
     if p.kind == "discrete":
         Ts = float(p.Ts)
-        steps = pr.delay_steps(case.delay, Ts, "plant.delay", "predictor.Ts")
+        steps = pr.delay_steps(realised_delay(case, Ts), Ts, "plant.delay", "predictor.Ts")
         return pr.design_discrete_filter(pr.poles_to_cancel(model, Ts), steps, p.a, Ts=Ts)
     return None
 

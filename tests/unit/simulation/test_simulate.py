@@ -120,8 +120,11 @@ def test_bad_inputs(sys1):
     kw = dict(t_final=1.0, x0=[0, 0], xdot0=[0, 0])
     with pytest.raises(SimulationError, match="Ts"):
         simulate(TruePlant(sys1, 0.0), c, h=0.03, **kw)
-    with pytest.raises(SimulationError, match="delay"):
-        simulate(TruePlant(sys1, 0.105), c, h=0.01, **kw)
+    with pytest.raises(SimulationError, match="delay must be >= 0"):
+        TruePlant(sys1, -0.1)
+    # a true delay between steps is no error any more (exact: tests above)
+    assert simulate(TruePlant(sys1, 0.105), c, h=0.01, **kw).delay_steps[0] == \
+        pytest.approx(10.5)
     with pytest.raises(SimulationError, match="NaN"):
         simulate(TruePlant(sys1, 0.0), c, h=0.01, t_final=1.0, x0=[np.nan, 0], xdot0=[0, 0])
     with pytest.raises(SimulationError, match="h"):
@@ -135,8 +138,10 @@ def test_case_level_errors():
 
     with pytest.raises(SimulationError, match="multiple"):
         simulate_case(load_case("case1", ["predictor.kind='none'", "simulation.step=0.03"]))
-    with pytest.raises(SimulationError, match="multiple"):
-        simulate_case(load_case("case1", ["plant.delay=5.005"]))
+    # a nominal delay between steps is realised by the controller to the nearest step and
+    # kept exact by the true plant (tests/unit/studies/test_realised_delay.py)
+    r = simulate_case(load_case("case1", ["plant.delay=5.005", "simulation.t_final=10"]))
+    assert r.delay_steps[0] == pytest.approx(500.5)
     with pytest.raises(DesignError, match="gain"):
         simulate_case(load_case("case1", ["compensation.gain_right=[0.0]"]))
     with pytest.raises(DesignError, match="gain"):
@@ -145,10 +150,41 @@ def test_case_level_errors():
         simulate_case(load_case("case1"), batch_overrides={"simulation.x0": [[np.nan, 0.0]]})
 
 
-def test_true_delay_with_alpha_tau_is_rounded(sys1):
-    plant = TruePlant(sys1, 0.5, alpha_tau=0.013)  # 0.5065 s -> 51 steps of 0.01
+def test_true_delay_with_alpha_tau_is_exact_not_rounded(sys1):
+    plant = TruePlant(sys1, 0.5, alpha_tau=0.013)  # 0.5065 s = 50.65 steps of 0.01
     r = simulate(plant, _pd(sys1), t_final=0.5, h=0.01, x0=[0, 0], xdot0=[0, 0])
-    assert r.delay_steps[0] == 51
+    assert r.delay_steps[0] == pytest.approx(50.65, abs=1e-12)
+    D, eps = plant.delay_split(0.01, 1)
+    assert D[0] == 50 and eps[0] == pytest.approx(0.65, abs=1e-12)
+    # a multiple of h in decimal stays whole (5 s at 0.01 s: 500 steps, no fraction)
+    D, eps = TruePlant(sys1, 5.0).delay_split(0.01, 1)
+    assert D[0] == 500 and eps[0] == 0.0
+
+
+def _fixed_gains():
+    return Controller(np.array([[-2.0, -2.0]]), np.array([[-1.0, -1.0]]), 0.1, inverse="none")
+
+
+@pytest.mark.parametrize("tau", [0.0537, 0.0049, 0.5312])
+def test_a_delay_between_steps_equals_a_100x_finer_step(sys1, tau):
+    """The input switches inside a step: exact, like a step 100x finer where the delay is
+    whole (the controller samples at Ts = 0.1 s in both)."""
+    kw = dict(t_final=20.0, x0=[1.0, 0.5], xdot0=[0.0, 0.0], record_every=0.1)
+    a = simulate(TruePlant(sys1, tau), _fixed_gains(), h=0.01, **kw)
+    b = simulate(TruePlant(sys1, tau), _fixed_gains(), h=0.0001, **kw)
+    assert a.delay_steps[0] == pytest.approx(tau / 0.01) and float(b.delay_steps[0]).is_integer()
+    assert np.max(np.abs(a.x - b.x)) < 1e-9  # measured 1.8e-13 (tau = 0.0537)
+    assert np.max(np.abs(a.x)) > 0.5
+    ref = simulate(TruePlant(sys1, tau), _fixed_gains(), h=0.01, method="reference", **kw)
+    assert np.max(np.abs(ref.x - a.x)) < 1e-6  # solve_ivp over the two sub-intervals
+
+
+def test_a_fractional_delay_is_not_the_rounded_one(sys1):
+    """alpha_tau is continuous: two true delays within one step give two trajectories."""
+    kw = dict(t_final=20.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0])
+    runs = [simulate(TruePlant(sys1, 0.5, alpha_tau=a), _fixed_gains(), **kw)
+            for a in (0.0137, 0.0138)]
+    assert 1e-6 < np.max(np.abs(runs[0].x - runs[1].x)) < 1e-2
 
 
 def test_save_run_writes_arrays_metrics_and_figures(tmp_path):

@@ -167,7 +167,8 @@ def test_study_figures_headless_and_checked(tmp_path):
 
 def test_a_study_that_cannot_run_is_reported_not_raised(tmp_path):
     text = builtin_text("case1").replace('name = "case1"', 'name = "bad"')
-    text = text.replace("Ts = 0.1", "Ts = 0.3").replace("t_final = 300.0", "t_final = 8.0")
+    # Ts = 15 ms is no multiple of the step h = 10 ms: every study fails to simulate
+    text = text.replace("Ts = 0.1", "Ts = 0.015").replace("t_final = 300.0", "t_final = 8.0")
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
     run = run_cases([path], tmp_path / "o", quick=True, progress=False)
