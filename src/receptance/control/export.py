@@ -330,7 +330,7 @@ def _jsonable(v: Any) -> Any:
         return _jsonable(v.tolist())
     if isinstance(v, (np.floating, float)):
         f = float(v)
-        return f if np.isfinite(f) else str(f)
+        return f if np.isfinite(f) else None  # strict JSON: no NaN/Infinity tokens
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, (np.bool_,)):
@@ -441,7 +441,7 @@ def export(ctl: Any, out_dir: str | Path, fmt: str = "c", *, name: str = "ctrl",
         data = export_dict(ctl, meta)
         if fmt == "json":
             path = out / f"{name}.json"
-            path.write_text(json.dumps(_jsonable(data), indent=1) + "\n")
+            path.write_text(json.dumps(_jsonable(data), indent=1, allow_nan=False) + "\n")
             return [path]
         from scipy.io import savemat
 
