@@ -29,8 +29,6 @@ from receptance.errors import DesignError, SimulationError
 from receptance.models.lti import DiscreteStateSpace, discretize
 from receptance.models.system import SecondOrderSystem
 
-RNG = np.random.default_rng(7)
-
 
 # ----------------------------------------------------------------- helpers
 def sampled_gains(sys_, Ts, z_poles):
@@ -143,13 +141,14 @@ def test_realised_poles_inside_unit_circle(case4, sys1):
 
 
 def test_runtime_equals_state_space_block(case4):
+    rng = np.random.default_rng(7)  # this test's own stream
     sys4, filt, _, _, Ts = case4
     pred = DiscreteFSP(sys4, 1.0, filt, Ts)
     ss = pred.state_space()
     batch = 3
     pred.reset(batch)
     ss.reset(batch)
-    U = RNG.normal(size=(40, batch, 7))
+    U = rng.normal(size=(40, batch, 7))
     for k in range(40):
         y = ss.step(U[k])
         xf, xdf = pred.predict(U[k][:, 1:4], U[k][:, 4:])
@@ -168,9 +167,10 @@ def test_batch_is_independent_scenarios(case4):
 
 # ------------------------------------------------- Smith-predictor property
 def test_case4_zero_state_response_is_delay_free_response_shifted(case4):
+    rng = np.random.default_rng(7)  # this test's own stream
     sys4, filt, F, G, Ts = case4
     steps, l = 300, 10
-    r = RNG.normal(size=(steps, 1))
+    r = rng.normal(size=(steps, 1))
     out = linear_loop(sys4, DiscreteFSP(sys4, 1.0, filt, Ts), F, G, 1.0, steps, r=r)
     xs, vs = delay_free_loop(sys4, Ts, F, G, steps, r=r)
     scale = np.max(np.abs(xs))
@@ -463,6 +463,7 @@ def test_constant_disturbance_prediction_error_vanishes(case4, case1):
 
 # ------------------------------------------------------------------ protocol
 def test_protocol_and_no_predictor(case4):
+    rng = np.random.default_rng(7)  # this test's own stream
     sys4, filt, _, _, Ts = case4
     for p in (
         NoPredictor(3, 1, Ts),
@@ -473,7 +474,7 @@ def test_protocol_and_no_predictor(case4):
         assert (p.n, p.m, p.dt) == (3, 1, Ts)
     nop = NoPredictor(3, 1, Ts)
     nop.reset(2)
-    x, xd = RNG.normal(size=(2, 3)), RNG.normal(size=(2, 3))
+    x, xd = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
     xf, xdf = nop.predict(x, xd)
     np.testing.assert_array_equal(xf, x)
     np.testing.assert_array_equal(xdf, xd)
@@ -579,11 +580,12 @@ def test_case4_stable_form_is_accurate_to_rounding(case4):
 
 
 def test_continuous_fsp_internal_state_and_delay_line_order(case1):
+    rng = np.random.default_rng(7)  # this test's own stream
     sys1, filt, _, _ = case1
     h = 0.5
     pred = ContinuousFSP(sys1, 5.0, filt, 1e-5, h)
     pred.reset(2)
-    v = RNG.normal(size=(30, 2, 1))
+    v = rng.normal(size=(30, 2, 1))
     models = []
     for k in range(30):
         models.append(pred.internal_state()["model"])

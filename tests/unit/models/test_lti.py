@@ -16,7 +16,6 @@ from receptance.models.lti import (
     zoh_matrices,
 )
 
-RNG = np.random.default_rng(1)
 A = np.array([[0.0, 1.0, 0.0], [-2.0, -0.3, 0.5], [0.1, 0.0, -1.0]])
 B = np.array([[0.0, 1.0], [1.0, 0.0], [0.5, 0.2]])
 C = np.array([[1.0, 0.0, 0.0], [0.0, 0.3, 1.0]])
@@ -32,20 +31,22 @@ def test_zoh_matches_scipy():
 
 
 def test_zoh_is_exact_for_held_input():
+    rng = np.random.default_rng(1)  # this test's own stream
     h = 0.2
     Ad, Bd = zoh_matrices(A, B, h)
-    x0 = RNG.normal(size=3)
-    u = RNG.normal(size=2)
+    x0 = rng.normal(size=3)
+    u = rng.normal(size=2)
     # x(h) = e^{Ah} x0 + A^-1 (e^{Ah} - I) B u
     exact = sla.expm(A * h) @ x0 + np.linalg.solve(A, (sla.expm(A * h) - np.eye(3)) @ B @ u)
     np.testing.assert_allclose(Ad @ x0 + Bd @ u, exact, rtol=1e-12)
 
 
 def test_foh_is_exact_for_ramp_input():
+    rng = np.random.default_rng(1)  # this test's own stream
     h = 0.3
     Ad, G0, G1 = foh_matrices(A, B, h)
-    u0, u1 = RNG.normal(size=2), RNG.normal(size=2)
-    x0 = RNG.normal(size=3)
+    u0, u1 = rng.normal(size=2), rng.normal(size=2)
+    x0 = rng.normal(size=3)
     # reference: u(t) = u0 + (u1 - u0) t / h via the augmented autonomous system
     n, p = 3, 2
     aug = np.zeros((n + 2 * p, n + 2 * p))
@@ -98,9 +99,10 @@ def test_static_gain_realisation():
 
 
 def test_batch_equals_separate_runs():
+    rng = np.random.default_rng(1)  # this test's own stream
     h = 0.1
     sysd = discretize(A, B, C, D, h)
-    U = RNG.normal(size=(30, 4, 2))
+    U = rng.normal(size=(30, 4, 2))
     sysd.reset(4)
     Y = sysd.simulate(U)
     for b in range(4):
@@ -128,9 +130,10 @@ def test_output_and_advance_protocol():
 
 
 def test_repeat_applies_block_per_channel():
+    rng = np.random.default_rng(1)  # this test's own stream
     base = DiscreteStateSpace.from_tf([1.0, 0.2], [1.0, -0.5], 0.1)
     rep = base.repeat(3)
-    U = RNG.normal(size=(20, 1, 3))
+    U = rng.normal(size=(20, 1, 3))
     rep.reset(1)
     Y = rep.simulate(U)
     for c in range(3):
@@ -172,9 +175,10 @@ def test_poles_and_spectral_radius():
 
 @pytest.mark.parametrize("d", [0, 1, 4])
 def test_delay_line(d):
+    rng = np.random.default_rng(1)  # this test's own stream
     line = DelayLine(d, 2)
     line.reset(3)
-    U = RNG.normal(size=(12, 3, 2))
+    U = rng.normal(size=(12, 3, 2))
     out = np.array([line.step(U[k]) for k in range(12)])
     np.testing.assert_array_equal(out[d:], U[: 12 - d])
     np.testing.assert_array_equal(out[:d], 0.0)
