@@ -32,7 +32,40 @@ if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
 
 matplotlib.use("Agg")
 
+import json  # noqa: E402
+
 from receptance.models.system import SecondOrderSystem  # noqa: E402
+from receptance.simulation import simulate as _simulate  # noqa: E402
+
+# engine="auto" chooses by a run's size alone here (not by what the cache holds), so a fresh
+# and a used checkout run the same paths; tests of the user-facing choice switch it back on
+_simulate.AUTO_USES_CACHE = False
+
+# Which rendering every simulation of a test ran (RECEPTANCE_ENGINE_PATHS=file.json writes
+# them): .ci/run compares a cold and a warm run of the suite, test by test.
+_PATHS: dict[str, list[str]] = {}
+_CURRENT = {"test": ""}
+_go = _simulate._Run.go
+
+
+def _recording_go(self, loop, limit, progress):
+    how = "vector" if loop.vector else f"lanes={loop.lanes}"
+    _PATHS.setdefault(_CURRENT["test"], []).append(f"{loop.kind}:{how}:B={self.B}")
+    return _go(self, loop, limit, progress)
+
+
+_simulate._Run.go = _recording_go
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    _CURRENT["test"] = item.nodeid
+
+
+def pytest_sessionfinish(session, exitstatus):
+    out = os.environ.get("RECEPTANCE_ENGINE_PATHS")
+    if out:
+        Path(out).write_text(json.dumps(_PATHS, indent=0, sort_keys=True))
 
 CASE1 = dict(
     M=np.eye(2),

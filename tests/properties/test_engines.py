@@ -228,6 +228,7 @@ def test_auto_compiles_only_when_worth_it(sys1, tmp_path, monkeypatch):
 
     monkeypatch.setenv("RECEPTANCE_KERNEL_CACHE", str(tmp_path))
     monkeypatch.setattr(codegen, "_modules", {})  # as in a new process
+    monkeypatch.setattr(sim, "AUTO_USES_CACHE", True)  # the default (the suite turns it off)
 
     def run(engine):
         c = Controller(np.array([[-2.0, -2.0]]), np.array([[-1.5, -1.0]]), 0.1,

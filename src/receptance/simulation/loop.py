@@ -449,10 +449,13 @@ class Loop:
         Interpreted on numpy vectors over all scenarios (one call for a whole block).
     path : str
         Where the numba module was written (compiled) or ``"<interpreted>"``.
+    lanes : int
+        Scenarios written side by side (compiled: 1 or :data:`WIDTH`; interpreted: 1).
     """
 
-    def __init__(self, run: Any, kind: str, vector: bool = False, path: str = "") -> None:
-        self.run, self.kind, self.vector = run, kind, vector
+    def __init__(self, run: Any, kind: str, vector: bool = False, path: str = "",
+                 lanes: int = 1) -> None:
+        self.run, self.kind, self.vector, self.lanes = run, kind, vector, lanes
         self.path = path or "<interpreted>"
 
     def prepare(self, *args: Any) -> None:
@@ -490,13 +493,14 @@ def compiled_loop(st: dict[str, Any], *, batch: int, compile_new: bool = True) -
     """
     if st["pkind"] == P_OPAQUE or st["reference"] or terms(st) > MAX_TERMS:
         return None
-    src = _source(st, WIDTH if batch >= 8 else 1, NUMBA)
+    lanes = WIDTH if batch >= 8 else 1
+    src = _source(st, lanes, NUMBA)
     if not compile_new and not compiled_before(src, "receptance_loop"):
         return None
     mod = numba_module(src, "receptance_loop")
     if mod is None:
         return None
-    return Loop(mod.run, "compiled", path=str(mod.__file__))
+    return Loop(mod.run, "compiled", path=str(mod.__file__), lanes=lanes)
 
 
 def interpreted_loop(st: dict[str, Any], *, batch: int) -> Loop:

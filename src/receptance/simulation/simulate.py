@@ -602,9 +602,13 @@ class _Run:
         asked = engine in ("compiled", "specialised")
         if engine != "numpy":
             loop = None
-            if B >= 8:  # 4 scenarios side by side: when compiled before or for long runs
+            # the cache may decide only where it changes no number: AUTO_USES_CACHE off,
+            # the rendering and its width follow from the run's size alone
+            cached = AUTO_USES_CACHE
+            if B >= 8 and (cached or work >= WIDE_WORK):
+                # 4 scenarios side by side: when compiled before or for long runs
                 loop = lp.compiled_loop(self.st, batch=B, compile_new=work >= WIDE_WORK)
-            if loop is None:
+            if loop is None and (asked or cached or work >= AUTO_COMPILE_WORK):
                 loop = lp.compiled_loop(self.st, batch=1,
                                         compile_new=asked or work >= AUTO_COMPILE_WORK)
             if loop is None and asked:
@@ -710,6 +714,11 @@ class _Run:
 #: (numba, 2-9 s once; cached on disk, so every later run of the structure takes
 #: milliseconds); shorter runs are interpreted (Python: ~13 us per scenario-step)
 AUTO_COMPILE_WORK = 20_000
+#: ``engine="auto"`` runs a structure compiled before (in this process or on disk) however
+#: short the run; ``False``: the rendering follows from the run's size alone, so a fresh and
+#: a used cache run the same paths (the test suite's setting; the numbers are the same
+#: either way)
+AUTO_USES_CACHE = True
 #: scenario-steps from which a batch of 8 or more compiles the loop with 4 scenarios side
 #: by side when that is not compiled yet (~20 s instead of ~4 s; 1.7-2x faster per
 #: scenario); once compiled it is used for every batch of 8 or more
