@@ -49,6 +49,13 @@ def _guard(fn: Callable[[], Any]) -> Any:
         _fail(str(exc))
 
 
+def _echo_json(data: Any) -> None:
+    """One strict JSON object on stdout: no ``NaN``/``Infinity`` tokens (those are ``null``)."""
+    from receptance.studies.jsonable import jsonable
+
+    typer.echo(json.dumps(jsonable(data), allow_nan=False))
+
+
 def _fmt_c(z: complex) -> str:
     z = complex(z)
     if abs(z.imag) < 1e-12 * max(1.0, abs(z)):
@@ -92,13 +99,15 @@ def design(case: CaseArg, json_: JsonOption = False, set_: SetOption = None) -> 
 
     result = _guard(lambda: design_case(load_case(case, set_ or [])))
     if json_:
-        typer.echo(json.dumps(result.to_dict()))
+        _echo_json(result.to_dict())
         return
     d = result.design
     con = Console()
     con.print(f"[bold]{case}[/bold]: {d.method} design, {d.domain}"
               + (f" (Ts = {d.Ts} s)" if d.Ts else "")
               + (f", delay-aware (tau = {d.delay} s)" if d.delay else ""))
+    if result.extras.get("design_model") == "plant.frf":
+        con.print("designed from the model identified from plant.frf (poles below: that model)")
     con.print("F =\n" + _matrix_str(d.F))
     con.print("G =\n" + _matrix_str(d.G))
     con.print(f"condition number {d.condition_number:.3g}, solve residual {d.solve_residual:.2g}")
@@ -185,7 +194,7 @@ def analyze(
         _guard(lambda: plot_limit_cycles(result, path=plot, amplitude_unit=loaded.input_units[0]))
     data = result.to_dict()
     if json_:
-        typer.echo(json.dumps(data))
+        _echo_json(data)
         return
     con = Console()
     con.print(f"[bold]{case}[/bold]: {data['loop']} loop")
@@ -272,7 +281,7 @@ def sweep(
 
         paths, _ = _guard(lambda: sweep_figures(result, plot))
     if json_:
-        typer.echo(json.dumps(summary))
+        _echo_json(summary)
         return
     con = Console()
     info = result.info
@@ -335,15 +344,13 @@ def frf(
             written.append(target)
     if json_:
         poles = np.asarray(model.poles)
-        typer.echo(
-            json.dumps(
-                {
-                    "poles": [[float(p.real), float(p.imag)] for p in poles],
-                    "n": model.n,
-                    "m": model.m,
-                    "fit_error": [float(e) for e in np.ravel(fit.fit_error)],
-                }
-            )
+        _echo_json(
+            {
+                "poles": [[float(p.real), float(p.imag)] for p in poles],
+                "n": model.n,
+                "m": model.m,
+                "fit_error": [float(e) for e in np.ravel(fit.fit_error)],
+            }
         )
         return
     typer.echo(repr(model))
@@ -380,8 +387,10 @@ def run(
         )
     )
     for err in summary.errors:
-        typer.echo(f"warning: {err}", err=True)
+        typer.echo(f"failed: {err}", err=True)
     typer.echo(summary.line())
+    if summary.errors:  # the report is written, with the failed parts marked
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -416,7 +425,7 @@ def simulate(
             )
         )
     if json_:
-        typer.echo(json.dumps(metrics))
+        _echo_json(metrics)
         return
     con = Console()
     table = Table(title=f"{case}: closed-loop metrics")

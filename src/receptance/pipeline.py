@@ -129,7 +129,10 @@ class RunSummary:
         Seconds for the whole run.
     quick : bool
     errors : list of str
-        Studies that could not run (``"case: study: message"``); empty when all ran.
+        Studies that could not run (``"case: study: message"``) and parts of a case's
+        summary that could not be computed (``"case: summary: part: message"``); empty when
+        all ran. The report and ``summary.json`` are written either way, each failed part
+        marked; ``receptance run`` then exits with status 1.
     """
 
     out_dir: Path
@@ -201,6 +204,10 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
          "none" if dz is None else f"{_fmt(dz['right'])} / {_fmt(dz['left'])}"],
     ])]
     d = summary["design"]
+    if d is None:  # the design failed (summary["errors"] says why)
+        tables.append(Table("Design of F, G (v = F x' + G x)", ["quantity", "value"],
+                            [["design", "FAILED (see the errors above)"]]))
+        return tables
     rows = [["method, domain", f"{d['method']}, {d['domain']}"
              + (f", Ts = {d['Ts']:g} s" if d.get("Ts") else "")],
             ["F", _mat(d["F"])], ["G", _mat(d["G"])],
@@ -208,7 +215,7 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
             ["open-loop poles", _cplx(d["open_loop_poles"])],
             ["closed-loop poles (no delay)", _cplx(d["closed_loop_poles"])],
             ["condition number, solve residual",
-             f"{d['condition_number']:.3g}, {d['solve_residual']:.2g}"]]
+             f"{_fmt(d['condition_number'])}, {_fmt(d['solve_residual'])}"]]
     if "delayed_rightmost_roots" in d:
         rows.append(["rightmost roots with the delay and no predictor",
                      _cplx(d["delayed_rightmost_roots"][:4])])
@@ -270,8 +277,9 @@ def _comparison_table(rows: list[dict[str, Any]]) -> Any:
 
     return Table("Printed in the dissertation vs computed here (live)",
                  ["quantity", "printed", "computed", "max |difference|", "agree", "note"],
-                 [[r["quantity"], r["printed"], r["computed"], r["max_abs_difference"],
-                   r["agree"], r["note"]] for r in rows],
+                 [[r["quantity"], r["printed"],
+                   f"FAILED: {r['error']}" if r.get("error") else r["computed"],
+                   _fmt(r["max_abs_difference"]), r["agree"], r["note"]] for r in rows],
                  note="agree: within half a unit of the last printed digit. Notes name the "
                       "ERRATA entry that explains a difference.")
 
@@ -313,11 +321,15 @@ def _report_sections(runs: list[CaseRun], root: Path) -> list[Any]:
                 figures=[FigureRef(f.path.relative_to(root).as_posix(), f.caption)
                          for f in st.figures],
                 anchor=f"{cr.folder}-{st.name}"))
-        tables = _case_tables(s)
-        if s["printed_vs_computed"]:
-            tables.append(_comparison_table(s["printed_vs_computed"]))
         paras = [s["description"] or "(no description)", f"source: {s['source']}"]
         paras += [f"ERROR {e}" for e in cr.errors]
+        try:
+            tables = _case_tables(s)
+            if s["printed_vs_computed"]:
+                tables.append(_comparison_table(s["printed_vs_computed"]))
+        except (KeyError, TypeError, ValueError) as exc:  # a part missing: say so, go on
+            tables = []
+            paras.append(f"ERROR the case's tables could not be drawn: {exc!r}")
         sections.append(Section(title=f"{cr.name}: {s['description']}".rstrip(": "),
                                 paragraphs=paras, tables=tables, children=children,
                                 anchor=cr.folder))
@@ -382,17 +394,25 @@ def run_cases(
     errors: list[str] = []
     try:
         for case, folder, studies in plan:
-            summary = case_summary(case)
+            try:
+                summary = case_summary(case)
+            except Exception as exc:  # noqa: BLE001 - reported, the other parts still run
+                summary = {"name": case.name, "description": case.description,
+                           "source": str(case.source), "printed_vs_computed": [],
+                           "errors": [f"{type(exc).__name__}: {exc}"]}
             results: dict[str, StudyResult] = {}
-            case_errors: list[str] = []
+            case_errors: list[str] = [f"{case.name}: summary: {e}" for e in summary["errors"]]
+            errors += case_errors
             for st in studies:
                 if bar is not None:
                     bar.update(task, description=f"{case.name}: {st.name}")
                 try:
                     res = run_study(case, st.name, quick=quick)
                     draw_study(case, res, out / folder, formats)
-                except ReceptanceError as exc:
-                    msg = f"{case.name}: {st.name}: {exc}"
+                except Exception as exc:  # noqa: BLE001 - reported; the other studies run
+                    why = str(exc) if isinstance(exc, ReceptanceError) else (
+                        f"internal error: {type(exc).__name__}: {exc}")
+                    msg = f"{case.name}: {st.name}: {why}"
                     case_errors.append(msg)
                     errors.append(msg)
                 else:
@@ -402,7 +422,13 @@ def run_cases(
                 if bar is not None:
                     bar.advance(task)
             if is_builtin(case) and "limit_cycle" in results:
-                summary["printed_vs_computed"] = jsonable(compare_printed(case, results))
+                rows = jsonable(compare_printed(case, results))
+                new = [f"{case.name}: summary: printed vs computed: {r['quantity']}: "
+                       f"{r['error']}" for r in rows if r.get("error")]
+                new = [e for e in new if e not in case_errors]
+                case_errors += new
+                errors += new
+                summary["printed_vs_computed"] = rows
             runs.append(CaseRun(case.name, folder, summary, results, case_errors))
     finally:
         if bar is not None:
@@ -425,7 +451,8 @@ def run_cases(
                   for cr in runs},
     }
     summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(jsonable(data), indent=1) + "\n", encoding="utf-8")
+    summary_path.write_text(json.dumps(jsonable(data), indent=1, allow_nan=False) + "\n",
+                            encoding="utf-8")
     return RunSummary(out_dir=out, report=report, summary=summary_path, figures=figures,
                       cases=runs, wall_time=time.perf_counter() - t0, quick=quick,
                       errors=errors)

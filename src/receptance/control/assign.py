@@ -152,6 +152,29 @@ def _check_conjugate_closed(values: np.ndarray, what: str) -> None:
                 )
 
 
+def _complex_list(values: Any, what: str) -> list[complex]:
+    """``values`` as finite complex numbers, or :class:`DesignError`."""
+    try:
+        out = list(np.atleast_1d(np.asarray(values, dtype=complex)).ravel())
+    except (TypeError, ValueError) as exc:
+        raise DesignError(f"{what} must be complex numbers, got {values!r} ({exc})") from None
+    bad = [v for v in out if not np.isfinite(v)]
+    if bad:
+        raise DesignError(f"{what} must be finite, got {_fmt(bad[0])}")
+    return out
+
+
+def _check_delay(delay: Any) -> float:
+    """``delay`` as a finite float >= 0 [s], or :class:`DesignError`."""
+    try:
+        tau = float(delay)
+    except (TypeError, ValueError):
+        raise DesignError(f"delay must be a number >= 0 [s], got {delay!r}") from None
+    if not np.isfinite(tau) or tau < 0:
+        raise DesignError(f"delay must be finite and >= 0 [s], got {delay!r}")
+    return tau
+
+
 def _check_distinct(values: np.ndarray, what: str) -> None:
     for i in range(values.size):
         for j in range(i + 1, values.size):
@@ -436,8 +459,9 @@ def partial_assignment(
     """
     eig = model.eig()
     n, m = model.n, model.m
-    move_list = list(np.atleast_1d(np.asarray(move, dtype=complex)))
-    to_list = list(np.atleast_1d(np.asarray(to, dtype=complex)))
+    delay = _check_delay(delay)
+    move_list = _complex_list(move, "move")
+    to_list = _complex_list(to, "to")
     if len(move_list) != len(to_list):
         raise DesignError(
             f"move has {len(move_list)} poles but to has {len(to_list)}; give one target per pole"
@@ -556,7 +580,8 @@ def full_assignment(
     Design
     """
     n, m = model.n, model.m
-    given = list(np.atleast_1d(np.asarray(poles, dtype=complex)))
+    delay = _check_delay(delay)
+    given = _complex_list(poles, "poles")
     if alpha is not None:
         a_given = _alpha_for(alpha, len(given), m, "pole")
     else:

@@ -265,7 +265,7 @@ def save_run(
     np.savez_compressed(npz, **result.arrays())
     written.append(npz)
     mpath = out / "metrics.json"
-    mpath.write_text(json.dumps(result.metrics(), indent=2) + "\n")
+    mpath.write_text(json.dumps(result.metrics(), indent=2, allow_nan=False) + "\n")
     written.append(mpath)
     figs = plot_run(result, scenario, dof_units=dof_units, input_units=input_units)
     for name, fig in figs.items():

@@ -212,8 +212,11 @@ class Result:
         Keys: ``final_estimates``, ``estimate_errors``, ``time_to_2pct`` (each
         ``{"right": [...], "left": [...]}``, per input), ``max_abs_x_last10``,
         ``rms_x_last10``, ``control_effort``, ``settling_time_5pct``, ``diverged``,
-        ``diverged_at`` (``None`` when not diverged). For a batch of one the values are
-        those of the single scenario; for a batch every value is a list over scenarios.
+        ``diverged_at`` (``None`` when not diverged). Without an estimator
+        (``info["estimator"] is False``, e.g. ``compensation.kind = "none"``) the estimates,
+        their errors and times are ``None`` and ``estimates`` says why. For a batch of one
+        the values are those of the single scenario; for a batch every value is a list over
+        scenarios.
         Times a band is never reached are ``None``.
         """
         r, l_ = self.final_estimates()
@@ -240,6 +243,10 @@ class Result:
             return _tolist(a)
 
         res = {k: pick(v) for k, v in out.items()}
+        if self.info.get("estimator") is False:  # no estimator: nothing was estimated
+            for key in ("final_estimates", "estimate_errors", "time_to_2pct"):
+                res[key] = {side: None for side in res[key]}
+            res["estimates"] = "none: compensation.kind = 'none' estimates no break points"
         res["batch"] = self.batch
         res["t_final"] = float(self.t[-1]) if self.t.size else 0.0
         return res

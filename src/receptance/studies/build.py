@@ -259,10 +259,16 @@ def simulate_case(
     if nz is not None:
         seed = o.get("simulation.noise.seed", nz.seed)
         noise = NoiseSpec(nz.power, nz.sample_time, np.asarray(seed).astype(np.int64))
+    horizon = float(s.t_final if t_final is None else t_final)
+    if not np.isfinite(horizon) or horizon < h * (1 - 1e-9):
+        raise SimulationError(
+            f"t_final = {horizon:.12g} s is shorter than one base step h = {h:.12g} s; "
+            "nothing would be simulated"
+        )
     return simulate(
         plant,
         controller,
-        t_final=float(s.t_final if t_final is None else t_final),
+        t_final=horizon,
         h=h,
         x0=x0,
         xdot0=xdot0,
@@ -271,7 +277,7 @@ def simulate_case(
         record_every=record_every,
         method=method,  # type: ignore[arg-type]
         progress=progress,
-        info={"case": case.name},
+        info={"case": case.name, "estimator": case.compensation.kind != "none"},
         engine=engine,  # type: ignore[arg-type]
     )
 

@@ -177,6 +177,9 @@ class CaseDesign:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict; complex numbers as ``[re, im]``."""
         out = self.design.to_dict()
+        if self.design.method == "given":  # strict JSON: null with the reason, never NaN
+            out["condition_number"] = out["solve_residual"] = None
+            out["no_design_system"] = "design.method = 'given': the gains were not solved for"
         out["open_loop_poles"] = _pairs(self.open_loop_poles)
         out["closed_loop_poles"] = _pairs(self.closed_loop_poles)
         if self.discrete_closed_loop_poles is not None:
@@ -191,14 +194,22 @@ class CaseDesign:
 def design_case(case: Case, *, roots: int = 6) -> CaseDesign:
     """Design the gains of ``case`` and check them (poles, delayed-loop roots).
 
+    The gains are :func:`design_gains` ``(case)``, the ones the controller runs (so
+    ``receptance design``, ``simulate``, ``run`` and ``sweep`` agree). They are designed from
+    :attr:`Case.design_model`: the model identified from ``plant.frf`` when the case has one
+    (its ``M, C, K``, if given as well, are the true plant only), else the plant. The poles
+    are checked on that model's ``M, C, K`` (:attr:`Case.controller_model`); with both
+    ``plant.frf`` and ``M, C, K``, ``extras["true_plant"]`` gives the closed loop on the
+    true plant as well.
+
     Parameters
     ----------
     case : Case
     roots : int
         How many rightmost delayed-loop roots to report.
     """
-    system = case.system
-    design = design_gains(case, system)
+    system = case.controller_model
+    design = design_gains(case)
     cl = closed_loop_poles(system, design.F, design.G)
     dcl = None
     if design.domain == "sampled" and design.Ts is not None:
@@ -209,7 +220,14 @@ def design_case(case: Case, *, roots: int = 6) -> CaseDesign:
             delayed = delayed_loop_roots(system, design.F, design.G, case.delay, count=roots)
         except DesignError:
             delayed = []
-    extras: dict[str, Any] = {}
+    measured = case.measured_model is not None
+    extras: dict[str, Any] = {"design_model": "plant.frf" if measured else "plant"}
+    if measured and case.plant.M is not None:
+        true = case.system
+        extras["true_plant"] = {
+            "open_loop_poles": _pairs(true.poles),
+            "closed_loop_poles": _pairs(closed_loop_poles(true, design.F, design.G)),
+        }
     filt = design_filter(case)
     if filt is not None:
         extras["predictor"] = filt.to_dict()

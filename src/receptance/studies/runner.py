@@ -184,7 +184,8 @@ def _finding(m: dict[str, Any]) -> str:
         parts.append("max |x| stays within 5 % of its peak from "
                      f"t = {m['settling_time_5pct']:.4g} s")
     tr, tl = m.get("true_right") or [], m.get("true_left") or []
-    er, el = m["final_estimates"]["right"], m["final_estimates"]["left"]
+    er = m["final_estimates"]["right"] or []  # None: no estimator
+    el = m["final_estimates"]["left"] or []
     if any(abs(x) > 0 for x in list(er) + list(el)):
         est = ", ".join(f"b_r{i + 1} = {er[i]:.4g} (true {tr[i]:g}), b_l{i + 1} = {el[i]:.4g} "
                         f"(true {tl[i]:g})" for i in range(len(er)))

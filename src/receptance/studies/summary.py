@@ -78,7 +78,9 @@ def case_summary(case: Case | str | Path) -> dict[str, Any]:
         roots, FSP filter), ``observer`` (Ts, d, gains, Ad, Bd, Bd^+), ``appendix_c`` (the
         small-gain check per adaptation gain), ``limit_cycles`` (describing-function
         predictions per loop, single-input dead zones), ``printed_vs_computed`` (built-ins,
-        see :func:`compare_printed`).
+        see :func:`compare_printed`; a row that could not be computed has ``error``),
+        ``errors`` (the parts that failed, ``"part: message"``; empty when all were computed:
+        a failed part is ``None`` or empty in the summary, never a raise).
     """
 
     case = as_case(case)
@@ -86,21 +88,37 @@ def case_summary(case: Case | str | Path) -> dict[str, Any]:
     dz = None
     if case.plant.dead_zone is not None:
         dz = {"right": case.plant.dead_zone.right, "left": case.plant.dead_zone.left}
-    cd = design_case(case)
+    errors: list[str] = []
+
+    def part(name: str, fn: Any, failed: Any) -> Any:
+        try:
+            return fn()
+        except ReceptanceError as exc:
+            errors.append(f"{name}: {exc}")
+            return failed
+
+    cd = part("design", lambda: design_case(case), None)
     out: dict[str, Any] = {
         "name": case.name,
         "description": case.description,
         "source": str(case.source),
         "model": {"M": sys_.M, "C": sys_.C, "K": sys_.K, "B": sys_.B, "delay": case.delay,
                   "units": case.plant.units, "dead_zone": dz},
-        "design": cd.to_dict(),
-        "observer": _observer(case),
-        "appendix_c": [r.to_dict() for r in _appendix_c(case)],
+        "design": None if cd is None else cd.to_dict(),
+        "observer": part("observer", lambda: _observer(case), None),
+        "appendix_c": part("appendix C", lambda: [r.to_dict() for r in _appendix_c(case)], []),
     }
-    try:
-        found = limit_cycle_analyses(case, cd.design)
-        out["limit_cycles"] = {k: a.to_dict() for k, a in found.items()}
-    except (ImportError, ReceptanceError) as exc:
-        out["limit_cycles"] = {"error": str(exc)}
-    out["printed_vs_computed"] = compare_printed(case)
+    if cd is None:
+        out["limit_cycles"] = {"error": "no design"}
+    else:
+        try:
+            found = limit_cycle_analyses(case, cd.design)
+            out["limit_cycles"] = {k: a.to_dict() for k, a in found.items()}
+        except (ImportError, ReceptanceError) as exc:
+            out["limit_cycles"] = {"error": str(exc)}
+    rows = compare_printed(case)
+    errors += [f"printed vs computed: {r['quantity']}: {r['error']}" for r in rows
+               if r.get("error")]
+    out["printed_vs_computed"] = rows
+    out["errors"] = errors
     return jsonable(out)

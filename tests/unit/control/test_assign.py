@@ -140,3 +140,31 @@ def test_complete_conjugates():
     np.testing.assert_allclose(complete_conjugates([-1 + 1j, -1 - 1j]), [-1 + 1j, -1 - 1j])
 
 
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"delay": -1.0}, "delay"),
+        ({"delay": float("nan")}, "delay"),
+        ({"delay": float("inf")}, "delay"),
+        ({"delay": "soon"}, "delay"),
+        ({"move": [complex("nan")]}, "move must be finite"),
+        ({"move": [complex("inf+1j")]}, "move must be finite"),
+        ({"to": [complex("nan+1j")]}, "to must be finite"),
+        ({"move": ["one"]}, "move must be complex"),
+    ],
+)
+def test_partial_assignment_refuses_nonsense_arguments(sys1, kw, match):
+    # issue 17: delay=-1 returned a design; move=[nan] snapped to the first eigenvalue
+    args = {"move": [1j], "to": [-1 + 1j], **kw}
+    move, to = args.pop("move"), args.pop("to")
+    with pytest.raises(DesignError, match=match):
+        partial_assignment(sys1, move, to, **args)
+
+
+def test_full_assignment_refuses_nonsense_arguments(sys1):
+    with pytest.raises(DesignError, match="delay"):
+        full_assignment(sys1, [-1 + 1j, -2 + 1j], delay=-1.0)
+    with pytest.raises(DesignError, match="poles must be finite"):
+        full_assignment(sys1, [complex("nan"), -2 + 1j])

@@ -373,3 +373,36 @@ def test_read_frf_dispatches_on_suffix(tmp_path: Path):
     else:
         with pytest.raises(DataError, match="pip install pyuff"):
             read_frf(tmp_path / "a.unv")
+
+
+def test_one_exact_zero_in_an_frf_file_is_refused_not_fitted(tmp_path: Path, data3: FRFData):
+    # issue 17: one 0.0 in a CSV gave 6 modes for 2-DoF data, exit 0
+    write_frf_csv(data3, tmp_path / "h.csv", fmt="complex")
+    lines = (tmp_path / "h.csv").read_text().splitlines()
+    head = next(k for k, line in enumerate(lines) if line[:1].isdigit())
+    cells = lines[head + 10].split(",")
+    cells[1] = "0"
+    lines[head + 10] = ",".join(cells)
+    (tmp_path / "z.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match="exact zero"):
+        read_frf(tmp_path / "z.csv")
+    H = np.array(data3.H)
+    H[5, 0, 0] = 0.0
+    with pytest.raises(DataError, match="H1_1"):
+        FRFData(data3.omega, H, data3.B)
+    # a channel that is zero everywhere (an uncoupled DoF) is data, not a dropout
+    full = np.concatenate([data3.H, np.zeros_like(data3.H)], axis=1)
+    FRFData(data3.omega, full, np.vstack([data3.B, np.zeros_like(data3.B)]))
+    with pytest.raises(DataError, match="zero everywhere"):
+        FRFData(data3.omega, np.zeros_like(data3.H), data3.B)
+
+
+@pytest.mark.parametrize("n_modes", [-1, 0, True, 1.5, "2"])
+def test_nonsense_mode_counts_are_refused(data3: FRFData, n_modes):
+    with pytest.raises(DataError, match="n_modes"):
+        identify(data3, n_modes=n_modes)
+
+
+def test_nonsense_max_order_is_refused(data3: FRFData):
+    with pytest.raises(DataError, match="max_order"):
+        identify(data3, max_order=2.5)

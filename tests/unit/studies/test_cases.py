@@ -195,3 +195,28 @@ def test_no_string_key_view_a_typo_is_an_attribute_error():
     assert not hasattr(case, "has")
     with pytest.raises(AttributeError):
         case.plant.mass  # noqa: B018
+
+
+@pytest.mark.parametrize("item", ["plant.delay=1\nnosuch=2", "plant.delay=1\r\n", "plant.delay=1\x00"])
+def test_override_with_a_line_break_is_refused_not_truncated(item):
+    # issue 17: --set 'plant.delay=1<newline>nosuch=2' silently dropped the rest
+    with pytest.raises(CaseFileError, match="one line"):
+        load_case("case1", [item])
+
+
+@pytest.mark.parametrize("t_final", ["0.005", "0.015", "10.004"])
+def test_t_final_that_the_step_does_not_divide_is_refused(t_final):
+    # issue 17: t_final shorter than the step gave 0 steps, "t_final": 0.0, exit 0
+    with pytest.raises(CaseFileError, match="simulation.t_final"):
+        load_case("case1", [f"simulation.t_final={t_final}"])
+    assert load_case("case1", ["simulation.t_final=0.01"]).simulation.t_final == 0.01
+    assert load_case("case1", ["simulation.t_final=0.3", "simulation.step=0.1",
+                               "compensation.Ts=0.1"]).simulation.t_final == 0.3
+
+
+def test_simulate_case_refuses_a_horizon_below_one_step():
+    from receptance import SimulationError
+    from receptance.studies.build import simulate_case
+
+    with pytest.raises(SimulationError, match="shorter than one base step"):
+        simulate_case(load_case("case1"), t_final=0.004)

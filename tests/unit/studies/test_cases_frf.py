@@ -30,8 +30,7 @@ def test_design_from_measured_frf_places_poles_on_true_plant(tmp_path):
     from receptance.studies.design import design_gains
 
     # design_gains(case) designs from case.design_model, the measured model (what the
-    # controller runs); design_case's report designs from the case's M, C, K when it has them
-    # (then exact), so only the first is the check of a measured design.
+    # controller runs); design_case reports the same gains (one function decides).
     # Tolerances: docs/validation.md, twice the worst of the 1 %-noise study (0.14 %, 0.91 %);
     # measured here 0.026 % and 0.19 %.
     for design in (design_gains(case), design_case(case).design):
@@ -71,3 +70,24 @@ def test_whole_loop_from_measured_frf_converges_on_true_plant(tmp_path):
     assert abs(m["estimate_errors"]["right"][0]) < 0.05 * 0.04
     assert abs(m["estimate_errors"]["left"][0]) < 0.05 * 0.03
     assert m["max_abs_x_last10"] < 0.1 * 0.1  # from x1(0) = 0.1 rad
+
+
+@pytest.mark.parametrize("keep_matrices", [True, False])
+def test_design_case_reports_the_gains_the_controller_runs(tmp_path, keep_matrices):
+    # receptance design, simulate, run and sweep: one design model (the measured one)
+    from receptance.studies.build import build_controller
+    from receptance.studies.design import design_gains
+
+    path, true = _case3_with_frf(tmp_path, noise=0.01, keep_matrices=keep_matrices)
+    case = load_case(path)
+    cd = design_case(case)
+    np.testing.assert_array_equal(cd.design.F, design_gains(case).F)
+    np.testing.assert_array_equal(cd.design.G, design_gains(case).G)
+    ctrl = build_controller(case)
+    np.testing.assert_array_equal(np.asarray(ctrl.F), cd.design.F)
+    d = cd.to_dict()
+    assert d["design_model"] == "plant.frf"
+    assert ("true_plant" in d) is keep_matrices
+    if keep_matrices:
+        cl = np.array([complex(*p) for p in d["true_plant"]["closed_loop_poles"]])
+        np.testing.assert_allclose(cl, closed_loop_poles(true, cd.design.F, cd.design.G))

@@ -152,6 +152,18 @@ class FRFData:
                 f"H has {int(bad.sum())} NaN/inf value(s), the first in channel "
                 f"H{i + 1}_{j + 1} at {omega[f]:.6g} rad/s; remove or repair those lines"
             )
+        zero = H == 0
+        partly = zero.any(axis=0) & ~zero.all(axis=0)
+        if partly.any():
+            i, j = np.argwhere(partly)[0]
+            f = int(np.flatnonzero(zero[:, i, j])[0])
+            raise DataError(
+                f"H has {int(zero[:, partly].sum())} exact zero value(s) in channel(s) that are "
+                f"otherwise nonzero, the first in H{i + 1}_{j + 1} at {omega[f]:.6g} rad/s "
+                "(a dropout, not a measurement); remove or repair those lines"
+            )
+        if zero.all():
+            raise DataError("H is zero everywhere: no response was measured")
         n, m = H.shape[1:]
         if B.shape != (n, m):
             raise DataError(f"B must have shape (n, m) = ({n}, {m}) to match H, got {B.shape}")

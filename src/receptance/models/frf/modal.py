@@ -778,6 +778,16 @@ def identify(
     """
     if residuals not in _RESIDUALS:
         raise DataError(f"residuals must be one of {sorted(_RESIDUALS)}, got {residuals!r}")
+    if n_modes is not None and (
+        isinstance(n_modes, (bool, np.bool_))
+        or not isinstance(n_modes, (int, np.integer))
+        or n_modes < 1
+    ):
+        raise DataError(f"n_modes must be a whole number >= 1 (or automatic), got {n_modes!r}")
+    if max_order is not None and (
+        isinstance(max_order, (bool, np.bool_)) or not isinstance(max_order, (int, np.integer))
+    ):
+        raise DataError(f"max_order must be a whole number >= 2, got {max_order!r}")
     stab = stabilisation_diagram(
         data.omega, data.H, max_order=max_order, weighting=weighting, **stabilisation
     )

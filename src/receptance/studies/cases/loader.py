@@ -145,6 +145,11 @@ def apply_override(raw: dict[str, Any], item: str) -> None:
     CaseFileError
         ``item`` is not ``KEY=VALUE`` with a dotted key, or passes through a value.
     """
+    if any(ch in item for ch in "\n\r\x00"):
+        raise CaseFileError(
+            f"override {item!r}: one KEY=VALUE per --set, on one line (it holds a line break); "
+            "pass each key as its own --set"
+        )
     if "=" not in item:
         raise CaseFileError(f"override {item!r} must look like KEY=VALUE, e.g. plant.delay=2.5")
     key, _, text = item.partition("=")
@@ -152,9 +157,13 @@ def apply_override(raw: dict[str, Any], item: str) -> None:
     if not key or any(not part for part in key.split(".")):
         raise CaseFileError(f"override {item!r}: the key must be dotted names like plant.delay")
     try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
+        doc = tomllib.loads(f"v = {text.strip()}")
     except tomllib.TOMLDecodeError:
         value = text.strip()
+    else:
+        if set(doc) != {"v"}:  # the value text held more than one TOML value
+            raise CaseFileError(f"override {item!r}: the value must be one TOML value")
+        value = doc["v"]
     parts = key.split(".")
     node = raw
     for part in parts[:-1]:

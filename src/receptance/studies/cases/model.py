@@ -650,6 +650,14 @@ def _check_consistency(case: Case) -> None:
     for key, value in (("t_final", s.t_final), ("step", s.step)):
         if value <= 0:
             raise CaseFileError(f"key 'simulation.{key}': must be > 0, got {value}")
+    ratio = float(s.t_final) / float(s.step)
+    whole = round(ratio)
+    if whole < 1 or abs(ratio - whole) > 1e-9 * max(1.0, ratio):
+        raise CaseFileError(
+            f"key 'simulation.t_final': {s.t_final:.12g} s is not a whole number (>= 1) of "
+            f"base steps simulation.step = {s.step:.12g} s (ratio {ratio:.12g}); give a "
+            "t_final that the step divides"
+        )
 
 
 def spec_fields(path: str) -> list[str]:
