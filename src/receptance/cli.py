@@ -255,10 +255,17 @@ def sweep(
 ) -> None:
     """Robustness grid or Monte-Carlo sweep over any case keys (local processes or Dask)."""
     from receptance.studies.cases import load_case
-    from receptance.studies.sweep.run import run_sweep
+    from receptance.studies.sweep.run import SweepAborted, run_sweep
+
+    def aborted_exits_1(run: Callable[[], Any]) -> Any:
+        try:  # a dead worker is no bad input: exit 1, the rows so far are kept
+            return run()
+        except SweepAborted as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
 
     loaded = _guard(lambda: load_case(case, set_ or []))
-    result = _guard(
+    result = _guard(lambda: aborted_exits_1(
         lambda: run_sweep(
             loaded,
             grid=grid or [],
@@ -273,7 +280,7 @@ def sweep(
             progress=not json_,
             evaluator=evaluator,
         )
-    )
+    ))
     summary = result.summary()
     paths = []
     if plot:

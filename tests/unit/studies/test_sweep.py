@@ -160,10 +160,14 @@ from receptance.studies.sweep.run import run_sweep
 from receptance.studies.sweep.evaluate import TheoryEvaluator
 
 class Slow(TheoryEvaluator):
+    # the theory for the first two batches, then a wait to be killed in (no race)
+    calls = 0
+
     def evaluate(self, case, overrides, batch):
-        out = super().evaluate(case, overrides, batch)
-        time.sleep(0.4)
-        return out
+        Slow.calls += 1
+        while Slow.calls > 2:
+            time.sleep(0.05)
+        return super().evaluate(case, overrides, batch)
     def __repr__(self):
         return "TheoryEvaluator(sigma_tol=0.001)"
 
@@ -180,17 +184,17 @@ def test_interrupted_sweep_resumes_without_loss_or_repeats(case3_linear, tmp_pat
     script = tmp_path / "slow.py"
     script.write_text(textwrap.dedent(_SLOW_RUN.format(linear=LINEAR, grid=GRID)))
     proc = subprocess.Popen([sys.executable, str(script), str(out)], env=dict(os.environ))
-    deadline = time.time() + 60
+    deadline = time.monotonic() + 120
     try:
-        while time.time() < deadline:
-            if out.exists() and out.read_text().count("\n") >= 2:  # header + a batch
+        while time.monotonic() < deadline:  # header + two batches of 3, then it waits
+            if out.exists() and out.read_text().count("\n") >= 7:
                 break
             time.sleep(0.05)
-        proc.kill()
     finally:
-        proc.wait()
+        proc.kill()
+        proc.wait(30)
     partial = read_table(out)
-    assert 0 < partial["scenario"].size < 18
+    assert partial["scenario"].size == 6
     # a torn last line, as a kill in the middle of a write leaves it
     with open(out, "a") as fh:
         fh.write("17,5,0.4")

@@ -6,7 +6,10 @@ Floor 4. An evaluator has
   other swept keys make separate batches with their own controller);
 - ``columns(case) -> list[str]``: the metric columns it returns;
 - ``evaluate(case, overrides, batch) -> dict[str, ndarray]``: ``overrides`` maps each
-  batch key to one value per scenario (``(batch,)`` or ``(batch, m)``).
+  batch key to one value per scenario (``(batch,)`` or ``(batch, m)``);
+- optionally ``check(case, overrides, batch)``: raise the error ``evaluate`` would raise on
+  these scenarios, without running them (a sweep calls it on every scenario before it
+  writes its first row).
 
 :class:`SimulationEvaluator` runs :func:`receptance.studies.build.simulate_case` (the exact
 sampled-data closed loop, dead zone and compensation included) and reduces each run to
@@ -22,7 +25,14 @@ from typing import Any
 import numpy as np
 
 from receptance.errors import CaseFileError
-from receptance.studies.build import BATCH_KEYS, simulate_case
+from receptance.simulation.simulate import steps_of
+from receptance.studies.build import (
+    BATCH_KEYS,
+    build_controller,
+    build_plant,
+    controller_period,
+    simulate_case,
+)
 from receptance.studies.cases import Case
 from receptance.studies.sweep.theory import LinearLoop, unstable_count
 
@@ -176,6 +186,28 @@ class SimulationEvaluator:
         """Metric columns."""
         return _RUN_COLUMNS + _estimate_columns(case.m)
 
+    def check(self, case: Case, overrides: dict[str, np.ndarray], batch: int) -> None:
+        """Build what :meth:`evaluate` builds (controller, design, true plant); run nothing.
+
+        Raises
+        ------
+        ReceptanceError
+            The error the simulation of these scenarios would raise before its first step.
+        """
+        h = float(case.simulation.step)
+        o = {k: np.asarray(v, dtype=float) for k, v in _replicate(case, overrides, batch).items()}
+        initial = {}
+        for side in ("right", "left"):
+            key = f"compensation.initial_{side}"
+            if key in o:
+                initial[side] = o[key] if o[key].ndim == 2 else o[key][:, None]
+        controller = build_controller(case, h=h, initial=initial)
+        steps_of(controller.Ts, h, "the controller sample time Ts")
+        build_plant(case, {k: (v[:, None] if v.ndim == 1 and k.endswith(("right", "left"))
+                               else v) for k, v in o.items()})
+        if self.t_final is not None:
+            steps_of(float(self.t_final), h, "t_final")
+
     def evaluate(self, case: Case, overrides: dict[str, np.ndarray], batch: int) -> dict:
         """Simulate ``batch`` scenarios in one vectorised run and reduce them."""
         res = simulate_case(case, batch_overrides=_replicate(case, overrides, batch),
@@ -218,6 +250,20 @@ class TheoryEvaluator:
     def columns(self, case: Case) -> list[str]:
         """Metric columns."""
         return ["stable", "unstable_modes"]
+
+    def check(self, case: Case, overrides: dict[str, np.ndarray], batch: int) -> None:
+        """Build the loop of the first scenario (design, filter) and check every model error.
+
+        Raises
+        ------
+        ReceptanceError
+            The error :meth:`evaluate` would raise on these scenarios.
+        """
+        if batch < 1:
+            return
+        LinearLoop.from_case(case, {k: float(np.ravel(v[0])[0]) for k, v in overrides.items()})
+        build_plant(case, {k: np.asarray(v, dtype=float).ravel() for k, v in overrides.items()})
+        controller_period(case)
 
     def evaluate(self, case: Case, overrides: dict[str, np.ndarray], batch: int) -> dict:
         """Count unstable multipliers of each scenario's linear loop."""

@@ -7,16 +7,24 @@ vectorised batch with one controller, evaluates the batches (in this process, in
 worker processes, or on Dask) and streams one CSV row per scenario to ``out`` as batches
 arrive. ``resume=True`` completes an interrupted sweep: scenario ids are in the file, and
 the batches are fixed by the sweep itself, so every scenario gets the same numbers
-whichever process, machine or run computes it. ``docs/sweeps.md`` is the user guide.
+whichever process, machine or run computes it; every row kept is checked against the
+sweep's plan. One process at a time writes a sweep file (``OUT.lock``), and worker
+processes die with the sweep process. ``docs/sweeps.md`` is the user guide.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
 import json
+import logging
 import math
+import os
+import socket
+import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -32,6 +40,8 @@ from receptance.studies.sweep.spec import Scenarios, make_scenarios
 
 __all__ = [
     "Batch",
+    "SweepAborted",
+    "SweepLocked",
     "SweepResult",
     "TheoryEvaluator",
     "SimulationEvaluator",
@@ -41,6 +51,19 @@ __all__ = [
 ]
 
 _FORMAT = 1
+_LOG = logging.getLogger("receptance.sweep")
+
+
+class SweepLocked(ReceptanceError):
+    """Another process is writing the same sweep file."""
+
+
+class SweepAborted(ReceptanceError):
+    """The sweep stopped before every scenario was evaluated (e.g. a worker process died).
+
+    The rows of the batches that finished are in the file: run the same sweep with
+    ``resume=True`` to complete it.
+    """
 
 
 def _get(raw: dict[str, Any], key: str) -> Any:
@@ -195,10 +218,17 @@ def _read_rows(path: Path) -> tuple[list[list[str]], list[str]]:
     data = path.read_bytes()
     if b"\n" not in data:
         return [], []
-    complete = data[: data.rfind(b"\n") + 1].decode("utf-8")
-    reader = csv.reader(io.StringIO(complete))
-    header = next(reader, [])
-    rows = [r for r in reader if len(r) == len(header)]
+    complete = data[: data.rfind(b"\n") + 1].decode("utf-8", errors="replace")
+    lines = complete.replace("\x00", "").splitlines()
+    header = next(csv.reader(lines[:1]), [])
+    rows = []
+    for line in lines[1:]:
+        try:
+            r = next(csv.reader([line]), [])
+        except csv.Error:
+            continue
+        if len(r) == len(header) and r and r[0].strip().lstrip("-").isdigit():
+            rows.append(r)
     return rows, header
 
 
@@ -523,14 +553,44 @@ def _serial(text: str, source: str, todo: list[Batch], evaluator: Any) -> Iterat
         yield _evaluate_batch(text, source, b, evaluator)
 
 
+def _worker_init(parent: int) -> None:
+    """Start of a worker process: die with the sweep process that started it.
+
+    On Linux the kernel kills the worker when its parent dies (``PR_SET_PDEATHSIG``);
+    everywhere a daemon thread also checks every 0.2 s that the parent is still the
+    one that started it (it runs as soon as the worker's Python code lets it: at the
+    latest when the batch in hand is done).
+    """
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+            import signal
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(0.2)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
 def _processes(
     text: str, source: str, todo: list[Batch], evaluator: Any, workers: int
 ) -> Iterator[tuple]:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(),))
+    finished = False
+    try:
         pending = set()
         it = iter(todo)
         window = 2 * workers
@@ -541,10 +601,31 @@ def _processes(
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
-                yield f.result()
+                try:
+                    res = f.result()
+                except BrokenProcessPool:
+                    raise SweepAborted(
+                        "a sweep worker process died (killed, or out of memory); the rows of "
+                        "the batches that finished are kept: run the same sweep with --resume "
+                        "(resume=True) to complete it"
+                    ) from None
+                yield res
                 nxt = next(it, None)
                 if nxt is not None:
                     pending.add(pool.submit(_evaluate_batch, text, source, nxt, evaluator))
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # an error, a dead worker or an interrupt: stop the others now
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.kill()
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.join(5)
 
 
 def _import_dask() -> Any:
@@ -700,33 +781,58 @@ def run_sweep(
     Raises
     ------
     CaseFileError
-        Bad specs, or ``resume`` on a file written by a different sweep.
+        Bad specs, a value some scenario cannot take (every scenario is checked before
+        the first row is written), an unusable ``out``, or ``resume`` on a file written by
+        a different sweep.
+    SweepLocked
+        Another process is writing ``out`` (the lock file ``out.lock``).
+    SweepAborted
+        A worker process died; the rows written so far are kept (``resume=True`` completes
+        the sweep).
     """
     if not isinstance(case, Case):
         raise CaseFileError(f"run_sweep needs a Case (load_case(...)), got {type(case).__name__}")
     ev = get_evaluator(evaluator)
     _check_where(workers, scheduler, dask_local)
     plan = _plan(case, ev, grid, random, samples, seed, batch_size)
+    _preflight(plan, case, ev)
     out = Path(out)
     if out.suffix == ".parquet":
         out = out.with_suffix(".csv")
-    if resume and out.exists():
-        done = _resume(out, plan)
-    else:
-        done = set()
-        _start_file(out, plan, case.name)
-    todo = [b for b in plan.batches if not set(b.ids) <= done]
-    bar = _Progress(plan.n, len(done), progress)
-    t0 = time.perf_counter()
-    runner, where = _runner(plan, case.source, todo, ev, workers, scheduler, dask_local)
+    if out.is_dir():
+        raise CaseFileError(f"cannot write the sweep file {out}: it is a folder")
+    for up in out.parents:
+        if up.exists():
+            if not up.is_dir():
+                raise CaseFileError(f"cannot write the sweep file {out}: {up} is a file")
+            break
+    lock = _Lock(out)
+    with _writable(out):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        lock.acquire()
     try:
-        new = _write_rows(out, plan, runner, done, bar)
+        dropped: dict[str, int] = {}
+        with _writable(out):
+            if resume and out.exists():
+                done, dropped = _resume(out, plan)
+            else:
+                done = set()
+                _start_file(out, plan, case.name)
+        todo = [b for b in plan.batches if not set(b.ids) <= done]
+        bar = _Progress(plan.n, len(done), progress)
+        t0 = time.perf_counter()
+        runner, where = _runner(plan, case.source, todo, ev, workers, scheduler, dask_local)
+        try:
+            new = _write_rows(out, plan, runner, done, bar)
+        finally:
+            bar.close()
+        elapsed = time.perf_counter() - t0
+        result = _result(case, plan, grid, out, ev, where, new, elapsed, resume)
+        result.info["dropped_rows"] = dropped
+        if len(result) == plan.n:
+            _write_parquet(result.table, out.with_suffix(".parquet"))
     finally:
-        bar.close()
-    elapsed = time.perf_counter() - t0
-    result = _result(case, plan, grid, out, ev, where, new, elapsed, resume)
-    if len(result) == plan.n:
-        _write_parquet(result.table, out.with_suffix(".parquet"))
+        lock.release()
     return result
 
 
@@ -797,34 +903,308 @@ def _plan(
     return _Plan(scen, text, int(seed), batches, columns, metric_cols, fingerprint)
 
 
-def _resume(out: Path, plan: _Plan) -> set[int]:
-    """Check that ``out`` holds this sweep, drop a partial last line; the ids it has."""
+def _preflight(plan: _Plan, case: Case, ev: Any) -> None:
+    """Check every scenario with the evaluator's ``check`` before the first row is written.
+
+    One call per controller group with all of its scenarios (the design is built once per
+    group); when it fails, a bisection finds the first failing scenario to name it.
+    """
+    check = getattr(ev, "check", None)
+    if check is None:
+        return
+    groups: dict[int, list[Batch]] = {}
+    for b in plan.batches:
+        groups.setdefault(b.group, []).append(b)
+    for batches in groups.values():
+        gcase = _group_case(plan.text, case.source, batches[0].design)
+        ids = [i for b in batches for i in b.ids]
+        plant = {k: np.concatenate([b.plant[k] for b in batches]) for k in batches[0].plant}
+
+        def ok(count: int, gcase: Case = gcase, plant: dict = plant) -> ReceptanceError | None:
+            try:
+                check(gcase, {k: v[:count] for k, v in plant.items()}, count)
+            except ReceptanceError as err:
+                return err
+            return None
+
+        first = ok(len(ids))
+        if first is None:
+            continue
+        lo, hi = 0, len(ids)  # the prefix of length hi fails; find the shortest
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if ok(mid) is None:
+                lo = mid
+            else:
+                hi = mid
+        bad = ok(hi) or first
+        sid = ids[hi - 1]
+        values = ", ".join(f"{k} = {_fmt(v)}" for k, v in plan.scen.overrides(sid).items())
+        raise type(bad)(f"sweep scenario {sid} ({values}): {bad}") from None
+
+
+@contextlib.contextmanager
+def _writable(out: Path) -> Iterator[None]:
+    """Turn an OS error on the sweep file (or its folder) into a one-line CaseFileError."""
+    try:
+        yield
+    except OSError as exc:
+        raise CaseFileError(
+            f"cannot write the sweep file {out}: {exc.strerror or exc}"
+            + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(out) else "")
+        ) from None
+
+
+class _Lock:
+    """An exclusive lock on a sweep file: ``OUT.lock`` beside it, holding the writer's pid.
+
+    Where ``fcntl`` exists the file is locked with ``flock``: the kernel releases the lock
+    when its holder dies, however it dies, so a lock left by ``kill -9`` is simply taken.
+    Elsewhere the lock file is created with ``O_EXCL`` and one whose pid no longer runs
+    (on this host) is taken over. A second writer gets :class:`SweepLocked`.
+    """
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.path = out.with_name(out.name + ".lock")
+        self.fd: int | None = None
+
+    def _busy(self) -> SweepLocked:
+        try:
+            holder = self.path.read_text().split()
+        except OSError:
+            holder = []
+        who = f"process {holder[0]}" if holder else "another process"
+        if len(holder) > 1:
+            who += f" on {holder[1]}"
+        return SweepLocked(
+            f"{self.out} is being written by another sweep ({who}, lock {self.path.name}); "
+            "wait for it to finish or choose another --out"
+        )
+
+    def acquire(self) -> None:
+        """Take the lock, or raise :class:`SweepLocked` naming its holder."""
+        me = f"{os.getpid()} {socket.gethostname()}\n".encode()
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            self._enter_excl(me)
+            return
+        for _ in range(20):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                raise self._busy() from None
+            try:  # the holder before us may have removed the file it locked: start again
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, me)
+                self.fd = fd
+                return
+            os.close(fd)
+        raise self._busy()  # pragma: no cover
+
+    def _enter_excl(self, me: bytes) -> None:  # pragma: no cover - not POSIX
+        for _ in range(3):
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                holder = self.path.read_text().split() if self.path.exists() else []
+                if holder and holder[1:2] == [socket.gethostname()] and not _alive(int(holder[0])):
+                    with contextlib.suppress(FileNotFoundError):
+                        self.path.unlink()  # stale: its writer is gone
+                    continue
+                raise self._busy() from None
+            os.write(fd, me)
+            os.close(fd)
+            return
+        raise self._busy()
+
+    def release(self) -> None:
+        """Give the lock back (the lock file is removed)."""
+        if self.fd is None:  # pragma: no cover - not POSIX
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+            return
+        with contextlib.suppress(OSError):
+            self.path.unlink()  # while still holding it; the next writer checks the inode
+        os.close(self.fd)
+        self.fd = None
+
+
+def _alive(pid: int) -> bool:  # pragma: no cover - not POSIX
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def _resume(out: Path, plan: _Plan) -> tuple[set[int], dict[str, int]]:
+    """Check that ``out`` holds this sweep and keep only the rows that belong to it.
+
+    Every row is checked against the plan: its scenario id is one of the sweep's, its
+    batch and swept values are those of that scenario, its metrics are numbers (``0``/``1``
+    for flags) and the line is complete. Rows that fail (garbage, a torn or partial line,
+    a foreign scenario id or values of another sweep) and repeated ids are dropped: the
+    file is rewritten with the rows kept (atomically), the dropped lines are appended to
+    ``OUT.rejected`` and one line is logged. A repeated id whose rows differ is dropped
+    altogether (the scenario is computed again).
+
+    Returns
+    -------
+    done : set of int
+        Scenario ids kept.
+    dropped : dict
+        Reason -> number of lines dropped.
+    """
     meta_file = _meta_path(out)
-    meta = json.loads(meta_file.read_text()) if meta_file.exists() else None
-    if meta is None or meta.get("fingerprint") != plan.fingerprint:
+    try:
+        meta = json.loads(meta_file.read_text()) if meta_file.exists() else None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise CaseFileError(
+            f"cannot read {meta_file} ({exc}); run without resume to start again"
+        ) from None
+    if not isinstance(meta, dict) or meta.get("fingerprint") != plan.fingerprint:
         raise CaseFileError(
             f"{out} was written by a different sweep (case, specs, seed, batch size or "
             "evaluator differ); run without resume to start again, or with the same "
             "arguments to complete it"
         )
-    rows, header = _read_rows(out)
+    data = out.read_bytes()
+    if not data.strip():  # interrupted before the header was written
+        _start_file(out, plan, str(meta.get("case_name", "")))
+        return set(), {}
+    header, kept, rejected, dropped = _scan(data, plan)
     if header != plan.columns:
         raise CaseFileError(f"{out}: unexpected columns; run without resume to start again")
-    # drop a partial last line left by an interruption
-    data = out.read_bytes()
-    with open(out, "r+b") as fh:
-        fh.truncate(data.rfind(b"\n") + 1)
-    return {int(r[0]) for r in rows}
+    if rejected:
+        with open(out.with_name(out.name + ".rejected"), "ab") as fh:
+            fh.write(b"".join(line if line.endswith(b"\n") else line + b"\n"
+                              for line in rejected))
+        tmp = out.with_name(out.name + f".tmp{os.getpid()}")
+        with open(tmp, "wb") as fh:
+            fh.write(data[: data.index(b"\n") + 1])
+            fh.write(b"".join(raw for _, raw in kept))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, out)
+        what = ", ".join(f"{v} {k}" for k, v in dropped.items())
+        _LOG.warning(
+            "resume: dropped %d line(s) of %s that do not belong to this sweep (%s); kept "
+            "%d, the rest is computed again; the dropped lines are in %s.rejected",
+            len(rejected), out, what, len(kept), out.name,
+        )
+    return {sid for sid, _ in kept}, dropped
+
+
+_FLAGS = ("stable", "bounded", "diverged")
+
+
+def _expected_prefix(plan: _Plan, sid: int, batch_of: dict[int, int]) -> list[str]:
+    scen = plan.scen
+    o = scen.overrides(sid)
+    row = [sid, batch_of[sid], *(o[k] for k in scen.keys)]
+    if scen.noise_seeds is not None:
+        row.append(scen.noise_seeds[sid])
+    return [_fmt(v) for v in row]
+
+
+def _row_ok(fields: list[str], plan: _Plan, batch_of: dict[int, int]) -> str | None:
+    """Why the row does not belong to the plan (None: it does)."""
+    if len(fields) != len(plan.columns):
+        return "garbage"
+    try:
+        sid = int(fields[0])
+    except ValueError:
+        return "garbage"
+    if fields[0] != str(sid) or not 0 <= sid < plan.n:
+        return "foreign"
+    prefix = _expected_prefix(plan, sid, batch_of)
+    if fields[: len(prefix)] != prefix:
+        return "foreign"
+    for name, v in zip(plan.metric_cols, fields[len(prefix):], strict=True):
+        if name in _FLAGS:
+            if v not in ("0", "1"):
+                return "garbage"
+            continue
+        try:
+            float(v)
+        except ValueError:
+            return "garbage"
+    return None
+
+
+def _scan(
+    data: bytes, plan: _Plan
+) -> tuple[list[str], list[tuple[int, bytes]], list[bytes], dict[str, int]]:
+    """Split a sweep file into its header, the rows that belong to ``plan`` and the rest."""
+    lines = data.splitlines(keepends=True)
+    head = lines[0] if lines else b""
+    try:
+        header = next(csv.reader([head.decode("utf-8")]), []) if head.endswith(b"\n") else []
+    except (UnicodeDecodeError, csv.Error):
+        header = []
+    batch_of = {i: b.index for b in plan.batches for i in b.ids}
+    first: dict[int, int] = {}
+    kept: list[tuple[int, bytes] | None] = []
+    rejected: list[bytes] = []
+    dropped: dict[str, int] = {}
+
+    def drop(raw: bytes, why: str) -> None:
+        rejected.append(raw)
+        dropped[why] = dropped.get(why, 0) + 1
+
+    for raw in lines[1:]:
+        if not raw.endswith(b"\n"):
+            drop(raw, "torn")
+            continue
+        try:
+            fields = next(csv.reader([raw.decode("utf-8")]), [])
+        except (UnicodeDecodeError, csv.Error):
+            drop(raw, "garbage")
+            continue
+        if not fields:
+            if raw.strip():
+                drop(raw, "garbage")
+            continue
+        why = _row_ok(fields, plan, batch_of)
+        if why is not None:
+            drop(raw, why)
+            continue
+        sid = int(fields[0])
+        if sid in first:
+            j = first[sid]
+            prev = kept[j]
+            if prev is not None and prev[1] != raw:  # two different answers: keep neither
+                kept[j] = None
+                drop(prev[1], "conflicting")
+                drop(raw, "conflicting")
+            else:
+                drop(raw, "duplicated" if prev is not None else "conflicting")
+            continue
+        first[sid] = len(kept)
+        kept.append((sid, raw))
+    return header, [k for k in kept if k is not None], rejected, dropped
 
 
 def _start_file(out: Path, plan: _Plan, case_name: str) -> None:
     """A new CSV with its header, and the metadata file that lets it be resumed."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="", encoding="utf-8") as fh:
-        csv.writer(fh).writerow(plan.columns)
+    with contextlib.suppress(FileNotFoundError):
+        out.with_suffix(".parquet").unlink()  # the copy of an earlier sweep
     _meta_path(out).write_text(json.dumps(
         {"fingerprint": plan.fingerprint, "case_name": case_name,
          "grid_shape": list(plan.scen.grid_shape)}, indent=1))
+    with open(out, "w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerow(plan.columns)
 
 
 def _runner(
@@ -897,8 +1277,10 @@ def _result(
     for g in grid:
         key = g.split("=", 1)[0].strip()
         grid_values[key] = sorted(set(scen.values[key]), key=scen.values[key].index)
+    header, kept, _, _ = _scan(out.read_bytes(), plan)
+    rows = [next(csv.reader([raw.decode("utf-8")])) for _, raw in kept]
     return SweepResult(
-        table=read_table(out),
+        table=_columns(rows, plan.columns),
         keys=list(scen.keys),
         grid_shape=scen.grid_shape,
         grid_values=grid_values,
