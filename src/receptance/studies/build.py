@@ -315,5 +315,6 @@ def export_case(case: Case, out_dir: Any, fmt: str = "c", *, name: str = "ctrl",
     meta = {"case": case.name, "source": str(case.source), "description": case.description,
             "dof_units": ", ".join(case.dof_units), "input_units": ", ".join(case.input_units),
             "h": float(case.simulation.step), "delay": float(case.delay),
-            "predictor": case.predictor.kind, "compensation": case.compensation.kind}
+            "predictor": case.predictor.kind, "compensation": case.compensation.kind,
+            "design": case.design.method, "design_delay_aware": bool(case.design.delay_aware)}
     return ctl.export(out_dir, fmt, name=name, precision=precision, meta=meta)
