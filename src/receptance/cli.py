@@ -51,7 +51,7 @@ def _guard(fn: Callable[[], Any]) -> Any:
 
 def _echo_json(data: Any) -> None:
     """One strict JSON object on stdout: no ``NaN``/``Infinity`` tokens (those are ``null``)."""
-    from receptance.studies.jsonable import jsonable
+    from receptance.jsonable import jsonable
 
     typer.echo(json.dumps(jsonable(data), allow_nan=False))
 

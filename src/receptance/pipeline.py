@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 
 from receptance.errors import CaseFileError, ReceptanceError
+from receptance.jsonable import jsonable
 from receptance.plots import study as ps
 from receptance.report import FigureRef, Section, Table, write_report
 from receptance.simulation.simulate import NoiseSpec
 from receptance.studies.cases import Case, builtin_names
 from receptance.studies.catalogue import as_case, derive_case, get_study, studies_for
-from receptance.studies.jsonable import jsonable
 from receptance.studies.printed import compare_printed
 from receptance.studies.runner import FigureFile, StudyResult, run_study
 from receptance.studies.summary import case_summary

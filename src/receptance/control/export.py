@@ -29,6 +29,7 @@ from receptance.control import blocks, program
 from receptance.control import compiled as K
 from receptance.control.codegen import C, Src
 from receptance.errors import ModelError, SimulationError
+from receptance.jsonable import jsonable
 
 __all__ = ["CC_FLAGS", "SCHEMA_VERSION", "CController", "ExportedController", "c_source",
            "compile_c", "export", "export_dict", "load_export", "main_source"]
@@ -321,23 +322,6 @@ int main(void)
 # =============================================================================
 # JSON and MAT
 # =============================================================================
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if np.isfinite(f) else None  # strict JSON: no NaN/Infinity tokens
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (np.bool_,)):
-        return bool(v)
-    return v
-
-
 def export_dict(ctl: Any, meta: dict[str, Any] | None = None) -> dict[str, Any]:
     """Every field of an export (docs/export.md): the packed arrays and the design.
 
@@ -441,7 +425,7 @@ def export(ctl: Any, out_dir: str | Path, fmt: str = "c", *, name: str = "ctrl",
         data = export_dict(ctl, meta)
         if fmt == "json":
             path = out / f"{name}.json"
-            path.write_text(json.dumps(_jsonable(data), indent=1, allow_nan=False) + "\n")
+            path.write_text(json.dumps(jsonable(data), indent=1, allow_nan=False) + "\n")
             return [path]
         from scipy.io import savemat
 

@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 
 from receptance.control.nonlinear import analyze_limit_cycles
+from receptance.jsonable import jsonable
 from receptance.studies.build import controller_period, simulate_case
 from receptance.studies.cases import SCHEMA, Case
 from receptance.studies.catalogue import MAX_POINTS, Study, as_case, derive_case, get_study
 from receptance.studies.design import design_filter, design_gains
-from receptance.studies.jsonable import jsonable
 
 __all__ = [
     "FigureFile",

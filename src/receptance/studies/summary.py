@@ -10,11 +10,11 @@ import numpy as np
 
 from receptance.control.adaptive import small_gain_check
 from receptance.errors import ReceptanceError
+from receptance.jsonable import jsonable
 from receptance.studies.build import controller_period
 from receptance.studies.cases import Case
 from receptance.studies.catalogue import as_case
 from receptance.studies.design import design_case
-from receptance.studies.jsonable import jsonable
 from receptance.studies.printed import compare_printed
 from receptance.studies.runner import limit_cycle_analyses
 

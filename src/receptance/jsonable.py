@@ -1,4 +1,7 @@
 """Plain JSON values from numpy arrays, scalars, complex numbers and paths.
+
+Floor 0 (beside :mod:`receptance.errors`): every floor that writes JSON uses it (studies,
+the controller export, the CLI). Non-finite numbers become ``None`` (strict JSON).
 """
 
 from __future__ import annotations
