@@ -633,17 +633,16 @@ class _Run:
 
     def _args(self, j0: int, j1: int, limit: float) -> tuple:
         """The driver's arguments for the steps ``j0:j1``."""
-        B, n, N, h = self.B, self.n, 2 * self.n, self.h
-        chunk = max(j1 - j0, 0)
-        dout = np.zeros((0, N, B))
-        din = np.zeros((0, n, B))
-        if self.dout_fn is not None and chunk:
-            dout = np.stack([_signal(self.dout_fn, j * h, B, N, "output_disturbance").T
-                             for j in range(j0, j1)])
-        if self.din_fn is not None and chunk:
-            din = np.stack([_signal(self.din_fn, j * h, B, n, "input_disturbance").T
-                            if self.din_fn is not None else np.zeros((n, B))
-                            for j in range(j0, j1)])
+        B, n, h = self.B, self.n, self.h
+
+        def table(fn: Any, width: int, name: str) -> np.ndarray:
+            """``fn(t)`` at the steps ``j0:j1``, (steps, width, B); empty without ``fn``."""
+            if fn is None or j1 <= j0:
+                return np.zeros((0, width, B))
+            return np.stack([_signal(fn, j * h, B, width, name).T for j in range(j0, j1)])
+
+        dout = table(self.dout_fn, 2 * n, "output_disturbance")
+        din = table(self.din_fn, n, "input_disturbance")
         pk = self.pack
         S, P, I = (pk.S, pk.P, pk.I) if pk is not None else (
             np.zeros((1, B)), np.zeros(1), np.zeros(1, dtype=np.int64))
