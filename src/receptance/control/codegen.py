@@ -167,9 +167,14 @@ def interpreted(src: str) -> dict[str, Any]:
     return space
 
 
+def module_name(src: str, stem: str) -> str:
+    """The name of a generated module: ``stem`` and a hash of its source."""
+    return f"{stem}_{source_key(src)}"
+
+
 def compiled_before(src: str, stem: str) -> bool:
     """Whether numba has compiled this source before (its machine code is on disk)."""
-    name = f"{stem}_{source_key(src)}"
+    name = module_name(src, stem)
     if name in _modules:
         return True
     return any(any((r / "__pycache__").glob(f"{name}.*.nbi")) for r in _roots())
@@ -188,7 +193,7 @@ def numba_module(src: str, stem: str) -> types.ModuleType | None:
     The file is named after a hash of the source, so numba caches the machine code of its
     ``cache=True`` functions beside it and a later process loads it instead of compiling.
     """
-    name = f"{stem}_{source_key(src)}"
+    name = module_name(src, stem)
     with _lock:
         mod = _modules.get(name)
         if mod is not None:
