@@ -20,7 +20,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from receptance.control.export import CC_FLAGS  # noqa: E402
+from receptance.control.export import CC_FLAGS, header_sizes  # noqa: E402
 from receptance.simulation.simulate import simulate  # noqa: E402
 from receptance.studies.build import build_controller, build_plant, export_case  # noqa: E402
 from receptance.studies.cases import load_case  # noqa: E402
@@ -70,8 +70,7 @@ def bench_case(name: str) -> None:
                        check=True)
         ns = float(subprocess.run([str(d / "bench")], capture_output=True, text=True,
                                   check=True).stdout.split()[0])
-        rows = int(next(line.split()[2] for line in paths[0].read_text().splitlines()
-                        if line.startswith("#define CTRL_STATE")))
+        state_bytes = header_sizes(paths[0])["state_bytes"]
     ctl = build_controller(case)
     ctl.reset(1)
     x, xd = np.full((1, case.n), 1e-3), np.zeros((1, case.n))
@@ -91,7 +90,7 @@ def bench_case(name: str) -> None:
         simulate(plant, build_controller(case), engine="compiled", **kw)
         best = min(best, time.perf_counter() - t0)
     steps = int(round(s.t_final / s.step))
-    print(f"{name}: exported C ctrl_step {ns:.0f} ns (state {rows * 8} bytes); "
+    print(f"{name}: exported C ctrl_step {ns:.0f} ns (state {state_bytes} bytes); "
           f"Controller.step median {np.median(ts) / 1e3:.2f} us; compiled loop "
           f"{best / steps * 1e9:.0f} ns per base step ({steps} steps; plant and setup included)")
 

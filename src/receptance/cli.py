@@ -466,11 +466,11 @@ def export(
     for p in paths:
         typer.echo(str(p))
     if format_ == "c":
-        import re
+        from receptance.control.export import header_sizes
 
-        rows = int(re.search(r"_STATE (\d+)", paths[0].read_text()).group(1))
-        size = 8 if precision == "double" else 4
-        typer.echo(f"state: {rows} {precision}s = {rows * size} bytes (parameters are const)")
+        sz = header_sizes(paths[0])
+        typer.echo(f"state: {sz['state']} {precision}s = {sz['state_bytes']} bytes "
+                   "(parameters are const)")
 
 def _short(value: Any) -> str:
     if isinstance(value, dict):

@@ -32,7 +32,7 @@ from receptance.errors import ModelError, SimulationError
 from receptance.jsonable import jsonable
 
 __all__ = ["CC_FLAGS", "SCHEMA_VERSION", "CController", "ExportedController", "c_source",
-           "compile_c", "export", "export_dict", "load_export", "main_source"]
+           "compile_c", "export", "export_dict", "header_sizes", "load_export", "main_source"]
 
 #: flags for results equal to receptance's bit for bit (no fused multiply-adds)
 CC_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
@@ -600,6 +600,30 @@ def compile_c(source: str | Path, *, cc: str = "cc", out: str | Path | None = No
     return lib
 
 
+def header_sizes(header: str | Path) -> dict[str, int]:
+    """Sizes an exported header declares: ``n``, ``m``, ``state`` (entries),
+    ``real_bytes`` (8 double, 4 float) and ``state_bytes``.
+
+    Raises
+    ------
+    ModelError
+        The file is not a receptance export's header.
+    """
+    text = Path(header).read_text()
+    name = Path(header).stem
+
+    def define(key: str) -> int:
+        m = re.search(rf"#define {name.upper()}_{key} (\S+)", text)
+        if m is None:
+            raise ModelError(f"{header} is not a receptance export (no {key})")
+        return int(m.group(1))
+
+    real = 4 if re.search(rf"typedef float {name}_real", text) else 8
+    rows = define("STATE")
+    return {"n": define("N"), "m": define("M"), "state": rows, "real_bytes": real,
+            "state_bytes": rows * real}
+
+
 class CController:
     """An exported C controller loaded with ctypes: ``reset()``, ``step(x, xdot, ubar)``.
 
@@ -610,23 +634,15 @@ class CController:
     def __init__(self, header: str | Path, library: str | Path) -> None:
         import ctypes
 
-        text = Path(header).read_text()
         name = Path(header).stem
-
-        def define(key: str) -> int:
-            m = re.search(rf"#define {name.upper()}_{key} (\S+)", text)
-            if m is None:
-                raise ModelError(f"{header} is not a receptance export (no {key})")
-            return int(m.group(1))
-
-        self.n, self.m, rows = define("N"), define("M"), define("STATE")
-        real = ctypes.c_float if re.search(rf"typedef float {name}_real", text) else \
-            ctypes.c_double
+        sizes = header_sizes(header)
+        self.n, self.m, rows = sizes["n"], sizes["m"], sizes["state"]
+        real = ctypes.c_float if sizes["real_bytes"] == 4 else ctypes.c_double
 
         class State(ctypes.Structure):
             _fields_ = [("S", real * rows), ("k", ctypes.c_long)]
 
-        self.state_bytes = ctypes.sizeof(real) * rows
+        self.state_bytes = sizes["state_bytes"]
         self._lib = ctypes.CDLL(str(library))
         self._st = State()
         self._ref = ctypes.byref(self._st)
