@@ -93,11 +93,15 @@ def test_case2_two_inputs():
     _pair(load_case("case2"), 10.0)
 
 
-@pytest.mark.parametrize("changes", [
+#: Test case I with its other estimator and inverse kinds, and with neither nor a predictor
+OTHER_BLOCKS = [
     ["compensation.kind='reference15'"],
     ["compensation.kind='inverse'"],
     ["compensation.kind='none'", "predictor.kind='none'"],
-])
+]
+
+
+@pytest.mark.parametrize("changes", OTHER_BLOCKS)
 def test_other_blocks(changes):
     _pair(load_case("case1", changes), 10.0)
 

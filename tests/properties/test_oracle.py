@@ -13,7 +13,7 @@ from receptance.control.controller import Controller
 from receptance.simulation.simulate import NoiseSpec, TruePlant, simulate
 from receptance.studies.build import build_controller, build_plant
 from receptance.studies.cases import load_case
-from tests.properties.test_engines import ARRAYS, BATCH1
+from tests.properties.test_engines import ARRAYS, BATCH1, OTHER_BLOCKS
 
 
 class Blocks:
@@ -85,11 +85,7 @@ def test_case4_discrete_fsp_unstable_plant():
     assert np.max(np.abs(a.omega)) > 1e-3
 
 
-@pytest.mark.parametrize("changes", [
-    ["compensation.kind='reference15'"],
-    ["compensation.kind='inverse'"],
-    ["compensation.kind='none'", "predictor.kind='none'"],
-])
+@pytest.mark.parametrize("changes", OTHER_BLOCKS)
 def test_other_blocks(changes):
     _both(load_case("case1", changes), 15.0)
 
