@@ -236,7 +236,8 @@ class TruePlant:
         eps[np.abs(eps) < 1e-9] = 0.0
         return D.astype(np.int64), eps
 
-    def zoh_split(self, h: float, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def zoh_split(self, h: float, eps: np.ndarray,
+                  Bd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Input matrices of a step whose input switches at ``eps h`` (a fractional delay).
 
         Over ``[t, t + h)`` the delayed command is the older one ``u[j-D-1]`` until
@@ -244,18 +245,24 @@ class TruePlant:
         G1 u[j-D-1]`` with ``G0 = Gamma((1 - eps) h)``, ``G1 = Gamma(h) - G0`` and
         ``Gamma(s) = int_0^s e^(A r) dr Bu`` (the ZOH input matrix over ``s``). Returns
         ``G0``, ``G1`` of shape (batch, 2n, m); a scenario with ``eps = 0`` gets
-        ``G0 = Bd`` of :meth:`zoh` and ``G1 = 0``.
+        ``G0 = Bd`` of :meth:`zoh` and ``G1 = 0``. ``Bd``: :meth:`zoh`'s, when computed
+        already.
         """
         batch = eps.shape[0]
         N, m = 2 * self.n, self.m
-        _, Bd = self.zoh(h, batch)
+        if Bd is None:
+            _, Bd = self.zoh(h, batch)
         G0 = np.array(Bd[:, :, :m])
         G1 = np.zeros_like(G0)
+        done: dict[tuple[int, float], np.ndarray] = {}  # one expm per system and fraction
         for b in np.flatnonzero(eps > 0):
-            A, Bu = self.continuous(b if self.varies else 0)
-            aug = np.zeros((N + m, N + m))
-            aug[:N, :N], aug[:N, N:] = A, Bu[:, :m]
-            g0 = sla.expm(aug * ((1.0 - eps[b]) * h))[:N, N:]
+            s = int(b) if self.varies else 0
+            g0 = done.get((s, float(eps[b])))
+            if g0 is None:
+                A, Bu = self.continuous(s)
+                aug = np.zeros((N + m, N + m))
+                aug[:N, :N], aug[:N, N:] = A, Bu[:, :m]
+                g0 = done[(s, float(eps[b]))] = sla.expm(aug * ((1.0 - eps[b]) * h))[:N, N:]
             G1[b] = G0[b] - g0
             G0[b] = g0
         return G0, G1
@@ -523,7 +530,7 @@ class _Run:
         Bu = np.array(Bd[:, :, :m])
         Bp = np.zeros((B, N, m if frac else 0))
         if frac:
-            Bu, Bp = plant.zoh_split(h, eps)
+            Bu, Bp = plant.zoh_split(h, eps, Bd)
         PAd = np.array(np.moveaxis(np.broadcast_to(Ad, (B, N, N))[sl], 0, -1), order="C")
         PBu = np.array(np.moveaxis(Bu[sl], 0, -1), order="C")
         PBp = np.array(np.moveaxis(Bp[sl], 0, -1), order="C")
