@@ -297,15 +297,14 @@ def sweep(
         f"({info.get('elapsed_s', float('nan')):.3g} s, "
         f"{info.get('scenarios_per_s', float('nan')):.3g} scenarios/s)"
     )
-    con.print(
-        f"stable {summary['stable']}, bounded {summary['bounded']}, "
-        f"diverged {summary['diverged']}"
-    )
+    # the simulate evaluator counts stable, bounded, diverged; theory only stable
+    con.print(", ".join(f"{k} {summary[k]}" for k in ("stable", "bounded", "diverged")
+                        if k in summary))
     for key, ranges in summary.get("stable_ranges", {}).items():
         con.print(f"stable range of {key}: {_short(ranges)}")
     if len(result) <= 50:
-        cols = ["scenario", *result.keys, "stable", "bounded", "diverged", "iae_x",
-                "settling_time"]
+        cols = ["scenario", *result.keys, "stable", "bounded", "diverged", "unstable_modes",
+                "iae_x", "settling_time"]
         cols = [c for c in cols if c in result.table]
         table = Table()
         for c in cols:

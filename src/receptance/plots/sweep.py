@@ -80,7 +80,8 @@ def stability_map(
     result : SweepResult
         A sweep with a two-key grid.
     metric : str
-        Column to colour (mean over the samples of the stable scenarios).
+        Column to colour (mean over the samples of the stable scenarios; for
+        ``"unstable_modes"``, the theory evaluator's count, every cell).
     x, y : str, optional
         Grid keys for the axes (default: second grid key on x, first on y).
     theory : ndarray of bool, optional
@@ -102,7 +103,8 @@ def stability_map(
     yv = np.asarray(result.grid_values[y], dtype=float)
     fig = Figure(figsize=(6.4, 4.8))
     ax = fig.subplots()
-    shown = np.where(stable, val, np.nan)
+    # a theory sweep's count of unstable multipliers means something on unstable cells too
+    shown = val if metric == "unstable_modes" else np.where(stable, val, np.nan)
     mesh = ax.pcolormesh(_edges(xv), _edges(yv), np.ma.masked_invalid(shown), shading="flat")
     fig.colorbar(mesh, ax=ax, label=label(metric))
     ax.pcolormesh(_edges(xv), _edges(yv), np.ma.masked_where(stable, np.ones_like(val)),
@@ -114,7 +116,7 @@ def stability_map(
                    linestyles="--", linewidths=1.2)
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
-    ax.set_title(f"{result.case_name}: {label(metric)} (grey: unstable)", fontsize=9)
+    ax.set_title(f"{result.case_name}: {label(metric)} (hatched: unstable)", fontsize=9)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -165,7 +167,7 @@ def histogram(
 
 
 def sweep_figures(
-    result: Any, outdir: str | Path, metrics: tuple[str, ...] = ("iae_x",)
+    result: Any, outdir: str | Path, metrics: tuple[str, ...] | None = None
 ) -> tuple[list[Path], dict[str, Any]]:
     """The figures that suit ``result`` (maps, marginals or histograms) and its summary.
 
@@ -174,8 +176,9 @@ def sweep_figures(
     result : SweepResult
     outdir : str or Path
         Folder for the PNG files (created if needed).
-    metrics : tuple of str
-        Metric columns to draw.
+    metrics : tuple of str, optional
+        Metric columns to draw; default ``("iae_x",)`` for a simulated sweep,
+        ``("unstable_modes",)`` for a theory sweep (``evaluator="theory"``).
 
     Returns
     -------
@@ -188,6 +191,8 @@ def sweep_figures(
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     keys = list(result.grid_values)
+    if metrics is None:
+        metrics = tuple(m for m in ("iae_x", "unstable_modes") if m in result.table)
     for metric in metrics:
         if metric not in result.table:
             continue

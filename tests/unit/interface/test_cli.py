@@ -176,6 +176,22 @@ def test_sweep_json_and_resume(capsys, tmp_path):
     assert again["resumed_scenarios"] == 3 and again["new_scenarios"] == 0
 
 
+def test_theory_sweep_prints_its_table_and_draws_its_map(capsys, tmp_path):
+    """--evaluator theory without --json: the table of unstable multipliers, and --plot maps it."""
+    out = tmp_path / "t.csv"
+    text = run_ok(capsys, "sweep", "case3", "--evaluator", "theory",
+                  "--grid", "simulation.model_error.alpha_tau=-0.4:0.4:3",
+                  "--grid", "simulation.model_error.alpha_K=-0.2,0.2",
+                  "--set", "plant.dead_zone.right=[0.0]", "--set", "plant.dead_zone.left=[0.0]",
+                  "--set", 'compensation.kind="none"', "--out", str(out),
+                  "--plot", str(tmp_path / "plots"))
+    rows = out.read_text().splitlines()
+    header = rows[0].split(",")
+    stable = sum(r.split(",")[header.index("stable")] == "1" for r in rows[1:])
+    assert f"stable {stable}" in text and "bounded" not in text and "unstable_modes" in text
+    assert (tmp_path / "plots" / "map_unstable_modes.png").is_file()
+
+
 def test_sweep_bad_spec(capsys):
     code, _, err = run_cli(capsys, "sweep", "case1", "--grid", "plant.delay=1:2")
     assert code == 2 and err.startswith("error: ")

@@ -143,3 +143,22 @@ def test_a_real_sweep_exports_its_grid(tmp_path):
                                   r.column("unstable_modes").reshape(3, 2))
     assert len(r.to_pandas()) == 6
     assert isinstance(r.plot("unstable_modes"), Figure)
+    # the Parquet copy holds the same table, column for column, with its dtypes
+    pq = pytest.importorskip("pyarrow.parquet")
+    back = pq.read_table(tmp_path / "s.parquet")
+    assert back.column_names == list(r.table)
+    for name, col in r.table.items():
+        got = back.column(name).to_numpy()
+        np.testing.assert_array_equal(got, col)
+        assert got.dtype == col.dtype, name
+    # --plot of a theory sweep: the map of unstable multipliers, unstable cells coloured too
+    from receptance.plots.sweep import sweep_figures
+
+    paths, summary = sweep_figures(r, tmp_path / "figs")
+    assert [p.name for p in paths][0] == "map_unstable_modes.png"
+    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+    assert summary["stable"] == int(np.sum(r.table["stable"])) and "bounded" not in summary
+    mesh = r.plot("unstable_modes").axes[0].collections[0]
+    shown = np.ma.getdata(mesh.get_array()).reshape(3, 2)  # y: the first grid key (alpha_tau)
+    np.testing.assert_array_equal(shown, r.grid("unstable_modes"))
+    assert not np.ma.is_masked(mesh.get_array())
