@@ -23,6 +23,9 @@ Layout (each module imports only those above it)
     :func:`first_harmonic` (numerical Fourier integral, any static map),
     :func:`negative_inverse_describing_function`,
     ``DeadZoneNonlinearity`` (python-control subclass, imported lazily)
+:mod:`~receptance.control.nonlinear.actuators`
+    :func:`saturation`, :class:`Saturation`, :func:`backlash`, :class:`Backlash` (play
+    operator), :class:`DeadZoneSchedule` (drifting break points) -- issue 14
 :mod:`~receptance.control.nonlinear.deadzone`
     :func:`dead_zone`, :class:`DeadZone`; :func:`exact_inverse` (3.2),
     :func:`smooth_inverse` (3.3-3.4), :func:`compensation_error`,
@@ -41,6 +44,13 @@ from __future__ import annotations
 from typing import Any
 
 from receptance.control.nonlinear import describing as _describing
+from receptance.control.nonlinear.actuators import (
+    Backlash,
+    DeadZoneSchedule,
+    Saturation,
+    backlash,
+    saturation,
+)
 from receptance.control.nonlinear.deadzone import (
     CompensationErrorBound,
     DeadZone,
@@ -74,15 +84,19 @@ from receptance.control.nonlinear.loops import (
 )
 
 __all__ = [
+    "Backlash",
     "CompensationErrorBound",
     "DeadZone",
     "DeadZoneNonlinearity",  # noqa: F822 - built lazily by __getattr__
+    "DeadZoneSchedule",
     "FirstHarmonic",
     "LimitCycle",
     "LimitCycleAnalysis",
     "Loop",
     "LOOP_KINDS",
+    "Saturation",
     "analyze_limit_cycles",
+    "backlash",
     "compensation_error",
     "compensation_error_bound",
     "dead_zone",
@@ -97,6 +111,7 @@ __all__ = [
     "predict_limit_cycles",
     "predictor_loop",
     "sampled_loop",
+    "saturation",
     "smooth_inverse",
 ]
 
