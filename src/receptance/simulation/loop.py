@@ -73,23 +73,38 @@ _VERSION = "4"
 
 def opaque_structure(n: int, m: int, *, shared: bool, has_noise: bool, estimates: bool,
                      omega: bool, dout: bool, din: bool, reference: bool,
-                     frac: bool = False) -> dict[str, Any]:
+                     frac: bool = False, psat: bool = False, pbl: bool = False,
+                     pdzs: bool = False, tv: int = 0) -> dict[str, Any]:
     """The structure of a loop around a controller object the loop calls back."""
     return {"n": n, "m": m, "pkind": P_OPAQUE, "ekind": K.E_FIXED if estimates else K.E_NONE,
             "mode": 2, "project": 0, "nz": 0, "nlu": 0, "coo": ((),) * 5,
             "shared": bool(shared), "noise": bool(has_noise), "omega": bool(omega),
             "dout": bool(dout), "din": bool(din), "reference": bool(reference),
-            "frac": bool(frac)}
+            "frac": bool(frac), "psat": bool(psat), "pbl": bool(pbl), "pdzs": bool(pdzs),
+            "tv": int(tv)}
 
 
 def structure(pack: K.ControllerPack, *, shared: bool, has_noise: bool, dout: bool = False,
-              din: bool = False, reference: bool = False, frac: bool = False) -> dict[str, Any]:
-    """The structure of a loop around a packed controller."""
+              din: bool = False, reference: bool = False, frac: bool = False,
+              psat: bool = False, pbl: bool = False, pdzs: bool = False,
+              tv: int = 0) -> dict[str, Any]:
+    """The structure of a loop around a packed controller.
+
+    ``psat``, ``pbl``, ``pdzs``: the plant actuator's saturation, backlash and drifting
+    dead zone (issue 14; :func:`_actuator`); all off writes today's loop, character for character.
+    ``tv``: pieces per step of a time-varying true delay (issue 15; 0: a constant delay).
+    """
     st = blocks.structure(pack)
     st.update(shared=bool(shared), noise=bool(has_noise),
               omega=st["ekind"] in (K.E_UIO, K.E_REF15), dout=bool(dout), din=bool(din),
-              reference=bool(reference), frac=bool(frac))
+              reference=bool(reference), frac=bool(frac), psat=bool(psat),
+              pbl=bool(pbl), pdzs=bool(pdzs), tv=int(tv))
     return st
+
+
+def _actuated(st: dict[str, Any]) -> bool:
+    """Whether the loop has an actuator block beyond the static dead zone (issue 14)."""
+    return bool(st.get("psat") or st.get("pbl") or st.get("pdzs"))
 
 
 # =============================================================================
@@ -104,6 +119,8 @@ def _carried(st: dict[str, Any], w: int) -> list[tuple[str, str]]:
     def uh(i: int) -> list[tuple[str, str]]:
         return [(f"uh{i}_{w}", f"uhat[{i}, b_{w}]")]
 
+    if st.get("pbl"):  # the backlash output, held between steps
+        plant += [(f"aby{i}_{w}", f"act_by[{i}, b_{w}]") for i in range(m)]
     if st["pkind"] == P_OPAQUE:  # the controller's outputs, kept in the hook's rows
         out = []
         for i in range(m):
@@ -120,7 +137,7 @@ def _step_source(st: dict[str, Any], W: int, name: str, fl: Flavor) -> str:
     """Source of ``name``: its scenarios over the steps ``j0:j1``."""
     s = Src(fl)
     first = "b0, b1" if fl.vector else "b0"
-    s(f"def {name}({first}, {_FLAT}):")
+    s(f"def {name}({first}, {_flat(st)}):")
     with s.block():
         _prologue(s, st, W)
         s("for j in range(j0, j1):")
@@ -168,6 +185,12 @@ def _prologue(s: Src, st: dict[str, Any], W: int) -> None:
         for i in range(m):
             s(f"rt{i}_{w} = right[{i}, b_{w}]")
             s(f"lt{i}_{w} = left[{i}, b_{w}]")
+            if st.get("psat"):
+                s(f"ash{i}_{w} = act_hi[{i}, b_{w}]")
+                s(f"asl{i}_{w} = act_lo[{i}, b_{w}]")
+            if st.get("pbl"):
+                s(f"abr{i}_{w} = act_br[{i}, b_{w}]")
+                s(f"abl{i}_{w} = act_bl[{i}, b_{w}]")
         s(f"dl_{w} = D[b_{w}]")
         s(f"dv_{w} = {fl.load(f'div[b_{w}]')}")
         s(f"ds_{w} = {fl.load(f'div_step[b_{w}]')}")
@@ -232,9 +255,10 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
                 s(f"u_ = hu{i}_{w}")
                 s(f"u_ = {fl.sel('(u_ - u_) == 0.0', 'u_', '0.0')}")
                 s(f"uh{i}_{w} = u_")
-                s(f"c_ = {fl.sel(f'u_ < -lt{i}_{w}', f'-lt{i}_{w}', 'u_')}")
-                s(f"c_ = {fl.sel(f'c_ > rt{i}_{w}', f'rt{i}_{w}', 'c_')}")
-                s(f"ubr{i}_{w} = u_ - c_")
+                if not _actuated(st):
+                    s(f"c_ = {fl.sel(f'u_ < -lt{i}_{w}', f'-lt{i}_{w}', 'u_')}")
+                    s(f"c_ = {fl.sel(f'c_ > rt{i}_{w}', f'rt{i}_{w}', 'c_')}")
+                    s(f"ubr{i}_{w} = u_ - c_")
         s("kn += 1")
         if st["pkind"] != P_OPAQUE:
             s("kd = kd + 1 if kd + 1 < dd else 0")
@@ -245,6 +269,8 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
             with s.block():
                 s("kq = 0")
                 s("sq += 1")
+    if _actuated(st):
+        _actuator(s, st, W)
     # ---- record
     s("if rc == 0:")
     with s.block():
@@ -273,7 +299,17 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
     with s.block():
         s("pos = pos + 1 if pos + 1 < L else 0")
     # ---- true delay line and the plant step (a select per scenario)
+    tv = st.get("tv", 0)
     for w in lanes:
+        if tv:  # a time-varying delay: per step, tv pieces read from the line (delay.py)
+            for i in range(m):
+                s(f"tline[pos, {i}, b_{w}] = ubr{i}_{w}")
+            for p in range(tv):
+                s(f"q_ = pos - dq[j - j0, {p}, b_{w}]")
+                s(f"q_ = {fl.sel('q_ < 0', 'q_ + L', 'q_')}")
+                for i in range(m):
+                    s(f"at{p}_{i}_{w} = tline[q_, {i}, {fl.index(w)}]")
+            continue
         s(f"q_ = pos - dl_{w}")
         s(f"q_ = {fl.sel('q_ < 0', 'q_ + L', 'q_')}")
         if st["frac"]:  # the command one step older, applied for the first eps h
@@ -300,6 +336,9 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
             for i in range(N):
                 a = " + ".join(f"a{i}_{jj}_{w} * x{jj}_{w}" for jj in range(N))
                 g = " + ".join(f"g{i}_{jj}_{w} * ap{jj}_{w}" for jj in range(m))
+                if tv:  # the pieces' matrices of this step
+                    g = " + ".join(f"dg[j - j0, {p}, {i}, {jj}, b_{w}] * at{p}_{jj}_{w}"
+                                   for p in range(tv) for jj in range(m))
                 t = f"(0.0 + {a}) + (0.0 + {g})"
                 if st["frac"]:
                     gp = " + ".join(f"gp{i}_{jj}_{w} * app{jj}_{w}" for jj in range(m))
@@ -316,6 +355,39 @@ def _step(s: Src, st: dict[str, Any], W: int) -> None:
         s(f"dv_{w} = dv_{w} | nd_")
         for i in range(N):
             s(f"x{i}_{w} = {fl.sel('keep_', f'xn{i}_{w}', f'x{i}_{w}')}")
+
+
+def _actuator(s: Src, st: dict[str, Any], W: int) -> None:
+    """The true actuator of the held command, every base step (issue 14).
+
+    In series per input: dead zone (break points ``rt``, ``lt``; from the schedule
+    ``act_dzr``, ``act_dzl`` of this step when it drifts) -> saturation ``min(max(.,
+    act_lo), act_hi)`` -> backlash (play operator ``aby <- max(y - act_br, min(y + act_bl,
+    aby))``). Names carry an ``a`` prefix: the controller's blocks own the others.
+    Evaluated each base step on the held ``uh`` (so a drifting dead zone acts between
+    controller calls too); saturation and backlash of a held input change only at a call.
+    Reference maps: :mod:`receptance.control.nonlinear.actuators`.
+    """
+    fl = s.fl
+    for i in range(st["m"]):
+        for w in range(W):
+            if st.get("pdzs"):
+                s(f"rt{i}_{w} = act_dzr[j - j0, {i}, b_{w}]")
+                s(f"lt{i}_{w} = act_dzl[j - j0, {i}, b_{w}]")
+            s(f"u_ = uh{i}_{w}")
+            s(f"c_ = {fl.sel(f'u_ < -lt{i}_{w}', f'-lt{i}_{w}', 'u_')}")
+            s(f"c_ = {fl.sel(f'c_ > rt{i}_{w}', f'rt{i}_{w}', 'c_')}")
+            s("ay_ = u_ - c_")
+            if st.get("psat"):
+                s(f"ay_ = {fl.sel(f'ay_ > ash{i}_{w}', f'ash{i}_{w}', 'ay_')}")
+                s(f"ay_ = {fl.sel(f'ay_ < asl{i}_{w}', f'asl{i}_{w}', 'ay_')}")
+            if st.get("pbl"):
+                hi, lo, y = f"ay_ + abl{i}_{w}", f"ay_ - abr{i}_{w}", f"aby{i}_{w}"
+                s(f"ap_ = {fl.sel(f'{hi} < {y}', hi, y)}")
+                s(f"ap_ = {fl.sel(f'{lo} > ap_', lo, 'ap_')}")
+                s(f"{y} = ap_")
+                s("ay_ = ap_")
+            s(f"ubr{i}_{w} = ay_")
 
 
 def _epilogue(s: Src, st: dict[str, Any], W: int) -> None:
@@ -364,6 +436,30 @@ _UNPACK = """    j0, j1, total, c_steps, rec_steps = counts
     div, div_at, div_step = flags
 """
 
+#: the actuator's arrays (issue 14), only in a loop that has one (:func:`_actuated`)
+_ACT = "act_hi, act_lo, act_br, act_bl, act_by, act_dzr, act_dzl"
+
+
+#: a time-varying delay's per-step line offsets and piece matrices (issue 15), only in a
+#: loop that has one (``st["tv"]``)
+_DLY = "dq, dg"
+
+
+def _flat(st: dict[str, Any]) -> str:
+    flat = f"{_FLAT}, {_ACT}" if _actuated(st) else _FLAT
+    return f"{flat}, {_DLY}" if st.get("tv") else flat
+
+
+def _run_args(st: dict[str, Any]) -> str:
+    args = f"{_ARGS}, act" if _actuated(st) else _ARGS
+    return f"{args}, dly" if st.get("tv") else args
+
+
+def _run_unpack(st: dict[str, Any]) -> str:
+    unpack = f"{_UNPACK}    {_ACT} = act\n" if _actuated(st) else _UNPACK
+    return f"{unpack}    {_DLY} = dly\n" if st.get("tv") else unpack
+
+
 _DRIVER = """
 @nb.njit(**_JIT)
 def run(b_start, b_end, {args}):
@@ -392,7 +488,8 @@ def terms(st: dict[str, Any]) -> int:
     n, m = st["n"], st["m"]
     N = 2 * n
     coo = sum(len(c) for c in st["coo"])
-    return coo + (N * N + N * m if st["pkind"] == K.P_CFSP else 0) + N * (N + m) + 4 * N * m
+    return (coo + (N * N + N * m if st["pkind"] == K.P_CFSP else 0) + N * (N + m) + 4 * N * m
+            + st.get("tv", 0) * N * m)
 
 
 def module_source(st: dict[str, Any], width: int, flavor: Flavor = NUMBA) -> str:
@@ -413,16 +510,17 @@ def module_source(st: dict[str, Any], width: int, flavor: Flavor = NUMBA) -> str
     str
         Python source.
     """
+    args, unpack, flat = _run_args(st), _run_unpack(st), _flat(st)
     if flavor.vector:
         return "".join([_HEAD_NUMPY.format(version=_VERSION), "\n\n",
                         _step_source(st, 1, "step", NUMPY), "\n",
-                        _DRIVER_NUMPY.format(args=_ARGS, unpack=_UNPACK, flat=_FLAT)])
+                        _DRIVER_NUMPY.format(args=args, unpack=unpack, flat=flat)])
     parts = [_HEAD.format(version=_VERSION)]
     if width > 1:
         parts += ["@nb.njit(**_JIT)\n" + _step_source(st, width, "step_w", NUMBA), "\n\n\n"]
     parts += ["@nb.njit(**_JIT)\n" + _step_source(st, 1, "step_1", NUMBA), "\n\n"]
-    wide = _WIDE.format(W=width, flat=_FLAT) if width > 1 else ""
-    parts.append(_DRIVER.format(wide=wide, args=_ARGS, unpack=_UNPACK, flat=_FLAT))
+    wide = _WIDE.format(W=width, flat=flat) if width > 1 else ""
+    parts.append(_DRIVER.format(wide=wide, args=args, unpack=unpack, flat=flat))
     return "".join(parts)
 
 

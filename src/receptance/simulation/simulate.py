@@ -45,8 +45,15 @@ import scipy.linalg as sla
 
 from receptance.control import compiled
 from receptance.control.controller import Controller
-from receptance.errors import SimulationError
+from receptance.control.nonlinear.actuators import (
+    Backlash,
+    DeadZoneSchedule,
+    Saturation,
+    saturation_limits,
+)
+from receptance.errors import ReceptanceError, SimulationError
 from receptance.models.system import SecondOrderSystem
+from receptance.simulation import delay as dly
 from receptance.simulation import loop as lp
 from receptance.simulation.result import Result
 
@@ -149,6 +156,21 @@ class TruePlant:
         True dead-zone break-point magnitudes; ``None``: no dead zone.
     alpha_M, alpha_C, alpha_K, alpha_tau : float or array (batch,)
         Relative modelling errors: ``M(1+alpha_M)`` etc., ``tau (1+alpha_tau)``.
+    saturation : Saturation or (upper, lower), optional
+        The actuator's saturation after the dead zone, signed limits ``lower < 0 < upper``
+        of shape (m,) or (batch, m) (issue 14).
+    backlash : Backlash or (right, left[, initial]), optional
+        The actuator's backlash (play operator) after the saturation: widths ``>= 0`` and
+        the output before the first step (default 0), shape (m,) or (batch, m).
+    deadzone_schedule : DeadZoneSchedule or sequence of them (one per scenario), optional
+        A drifting dead zone: break points ``b_r(t), b_l(t)`` instead of ``right, left``.
+    delay_variation : DelayVariation, optional
+        A true delay that varies in time around ``tau (1 + alpha_tau)`` (step, ramp, sine,
+        seeded jitter, table; newest-wins or FIFO packets: :mod:`receptance.simulation.delay`,
+        issue 15). ``None``: the constant delay.
+
+    The command passes, per input, dead zone -> saturation -> backlash -> delay line
+    (reference maps in :mod:`receptance.control.nonlinear.actuators`).
     """
 
     def __init__(
@@ -162,6 +184,10 @@ class TruePlant:
         alpha_C: Any = 0.0,
         alpha_K: Any = 0.0,
         alpha_tau: Any = 0.0,
+        saturation: Any = None,
+        backlash: Any = None,
+        deadzone_schedule: Any = None,
+        delay_variation: Any = None,
     ) -> None:
         self.system = system
         self.n, self.m = system.n, system.m
@@ -170,6 +196,14 @@ class TruePlant:
         self.delay = float(delay)
         if (right is None) != (left is None):
             raise SimulationError("give both right and left break points, or neither")
+        self.schedule = _schedules(deadzone_schedule, self.m)
+        if self.schedule is not None:
+            if right is not None:
+                raise SimulationError("give the dead zone's right/left break points or a "
+                                      "deadzone_schedule, not both")
+            r0 = [sc.at(0.0) for sc in self.schedule]
+            right = np.stack([r for r, _ in r0])
+            left = np.stack([lf for _, lf in r0])
         self.has_dead_zone = right is not None
         m = self.m
         if right is None:
@@ -198,10 +232,30 @@ class TruePlant:
             raise SimulationError("alpha_M must be > -1 (the mass must stay positive)")
         if np.any(self.alpha["alpha_tau"] < -1):
             raise SimulationError("alpha_tau must be >= -1 (the delay cannot be negative)")
-        sizes = {a.shape[0] for a in (self.right, self.left, *self.alpha.values())} - {1}
+        self.saturation = _saturation(saturation, self.m)
+        self.backlash = _backlash(backlash, self.m)
+        extra = [*(self.saturation or ()), *(self.backlash or ())]
+        sizes = {a.shape[0] for a in (self.right, self.left, *self.alpha.values(), *extra)}
+        if delay_variation is not None and not isinstance(delay_variation, dly.DelayVariation):
+            raise SimulationError("delay_variation must be a DelayVariation, got "
+                                  f"{type(delay_variation).__name__}")
+        self.delay_variation = delay_variation
+        if delay_variation is not None:
+            sizes.add(delay_variation.batch)
+        sizes -= {1}
         if len(sizes) > 1:
             raise SimulationError(f"per-scenario plant parameters disagree on the batch: {sizes}")
         self.batch = sizes.pop() if sizes else 1
+
+    def schedule_table(self, times: np.ndarray, batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """The drifting dead zone's break points at ``times``: two (len, m, batch) arrays."""
+        sch = self.schedule
+        assert sch is not None
+        rl = [sc.at(times) for sc in sch]
+        r = np.stack([a for a, _ in rl], axis=-1)
+        lf = np.stack([b for _, b in rl], axis=-1)
+        return (np.ascontiguousarray(np.broadcast_to(r, (len(times), self.m, batch))),
+                np.ascontiguousarray(np.broadcast_to(lf, (len(times), self.m, batch))))
 
     @property
     def varies(self) -> bool:
@@ -321,6 +375,69 @@ class TruePlant:
         Ad = np.broadcast_to(np.stack(Ads), (batch, N, N))
         Bd = np.broadcast_to(np.stack(Bds), (batch, N, Bds[0].shape[1]))
         return Ad, Bd
+
+
+def _per_input(value: Any, m: int, name: str) -> np.ndarray:
+    """An actuator parameter as a (1|batch, m) float array."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(m, float(a))
+    if a.shape[-1:] != (m,) or a.ndim > 2:
+        raise SimulationError(f"{name} must have shape ({m},) or (batch, {m}), got {a.shape}")
+    return np.atleast_2d(a)
+
+
+def _saturation(value: Any, m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    if value is None:
+        return None
+    up, lo = (value.upper, value.lower) if isinstance(value, Saturation) else value
+    up, lo = _per_input(up, m, "saturation upper"), _per_input(lo, m, "saturation lower")
+    try:
+        saturation_limits(up, lo)
+    except ReceptanceError as exc:
+        raise SimulationError(str(exc)) from None
+    return up, lo
+
+
+def _backlash(value: Any, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    if value is None:
+        return None
+    if isinstance(value, Backlash):
+        value = (value.right, value.left, value.initial)
+    right, left, *rest = value
+    y0 = rest[0] if rest else 0.0
+    out = (_per_input(right, m, "backlash right"), _per_input(left, m, "backlash left"),
+           _per_input(y0, m, "backlash initial"))
+    for name, a in zip(("right", "left", "initial"), out, strict=True):
+        if not np.all(np.isfinite(a)):
+            raise SimulationError(f"backlash {name} must be finite, got {a.tolist()}")
+        if name != "initial" and np.any(a < 0):
+            raise SimulationError(f"backlash {name} width is negative ({a.min():.6g}); widths "
+                                  "are magnitudes >= 0 (the gap is right + left)")
+    return out
+
+
+def _schedules(value: Any, m: int) -> list[DeadZoneSchedule] | None:
+    if value is None:
+        return None
+    sch = [value] if isinstance(value, DeadZoneSchedule) else list(value)
+    for sc in sch:
+        if not isinstance(sc, DeadZoneSchedule):
+            raise SimulationError("deadzone_schedule must be a DeadZoneSchedule or one per "
+                                  f"scenario, got {type(sc).__name__}")
+        if sc.m not in (1, m):
+            raise SimulationError(f"a dead-zone schedule has {sc.m} inputs; the plant has {m}")
+    if any(sc.m != m for sc in sch):
+        sch = [_widen(sc, m) for sc in sch]
+    return sch
+
+
+def _widen(sc: DeadZoneSchedule, m: int) -> DeadZoneSchedule:
+    """A one-input schedule repeated for ``m`` inputs."""
+    if sc.m == m:
+        return sc
+    return DeadZoneSchedule(sc.kind, sc.times, np.repeat(sc.right, m, axis=1),
+                            np.repeat(sc.left, m, axis=1))
 
 
 def _signal(fn: Callable[[float], Any] | None, t: float, batch: int, width: int, name: str):
@@ -522,6 +639,13 @@ class _Run:
         self.total, self.c_steps, self.rec_steps, self.n_rec = total, c_steps, rec_steps, n_rec
         self.D, self.eps, self.right, self.left = D, eps, right, left
         self.din_fn, self.dout_fn = input_disturbance, output_disturbance
+        self.tv = None
+        if plant.delay_variation is not None:  # the pieces of each step carry the fractions
+            if method == "reference":
+                raise SimulationError("method='reference' does not run a time-varying delay; "
+                                      "use method='exact' (exact for the packets' arrivals)")
+            self.tv = self._delay_pieces(Bd, total)
+            eps = np.zeros_like(eps)
         frac = bool(np.any(eps > 0))  # a true delay that is not a whole number of steps
         shared = not plant.varies and not (frac and np.ptp(eps) > 0)
         # plant matrices scenario-last: (N, N, 1) shared or (N, N, B); writeable C copies
@@ -536,6 +660,8 @@ class _Run:
         PBp = np.array(np.moveaxis(Bp[sl], 0, -1), order="C")
         PBd = np.array(np.moveaxis(Bd[sl, :, m:], 0, -1), order="C")
         L = int(D.max()) + (2 if frac else 1)
+        if self.tv is not None:
+            L = max(L, int(self.tv[0].max()) + 1)
         self.state = (np.array(xi.T, order="C"), np.zeros((m, B)), np.zeros((L, m, B)))
         self.plant_arrays = (PAd, PBu, PBp, PBd, np.array(D, dtype=np.int64),
                              np.array(right.T, order="C"), np.array(left.T, order="C"))
@@ -559,9 +685,14 @@ class _Run:
         self.rec = {k: np.zeros((n_rec, B, w)) for k, w in (
             ("x", n), ("xdot", n), ("v", m), ("u_hat", m), ("u_bar", m), ("x_f", n),
             ("xdot_f", n), ("right", m), ("left", m), ("omega", m))}
+        self.act = self._actuator_arrays(plant, B)
         kw = dict(shared=shared, has_noise=nidx.shape[0] > 0, frac=frac,
                   dout=output_disturbance is not None, din=input_disturbance is not None,
-                  reference=method == "reference")
+                  reference=method == "reference",
+                  **({"tv": self.tv[0].shape[1]} if self.tv is not None else {}))
+        if self.act is not None:
+            kw.update(psat=plant.saturation is not None, pbl=plant.backlash is not None,
+                      pdzs=plant.schedule is not None)
         self.hook = None
         if pack is None:
             self.hook = _Hook(controller, B, n, m)
@@ -570,6 +701,43 @@ class _Run:
         else:
             self.st = lp.structure(pack, **kw)
         self.ref = self._reference_step() if method == "reference" else None
+
+    @staticmethod
+    def _actuator_arrays(plant: TruePlant, B: int) -> tuple | None:
+        """``(sat_hi, sat_lo, bl_r, bl_l, bl_y)`` scenario-last (m, B); None without them."""
+        if plant.saturation is None and plant.backlash is None and plant.schedule is None:
+            return None
+        m = plant.m
+
+        def cols(a: Any) -> np.ndarray:
+            return np.array(np.broadcast_to(a, (B, m)).T, order="C")
+
+        empty = np.zeros((m, B))
+        hi, lo = (empty, empty) if plant.saturation is None else map(cols, plant.saturation)
+        br, bl, y0 = ((empty, empty, empty.copy()) if plant.backlash is None
+                      else map(cols, plant.backlash))
+        return (hi, lo, br, bl, y0)
+
+    def _delay_pieces(self, Bd: np.ndarray, total: int) -> tuple:
+        """A time-varying delay: ``(offset, start, live, systems, mean steps)`` of the run."""
+        plant, B, h, c = self.plant, self.B, self.h, self.c_steps
+        var = plant.delay_variation
+        t = np.arange(total // c + 1) * (c * h)  # packets: one per controller call
+        scale = np.broadcast_to(1.0 + plant.alpha["alpha_tau"], (B,)).astype(float)
+        tau = var.delays(t, plant.true_delay(B), scale)
+        offset, start, live = dly.schedule(tau, c * h, h, c, total, var.order)
+        m = self.m
+        count = B if plant.varies else 1
+        systems = [(A, Bu[:, :m]) for A, Bu in (plant.continuous(b) for b in range(count))]
+        self.Bd_u = np.array(np.broadcast_to(Bd[:, :, :m], (B, Bd.shape[1], m)))
+        return offset, start, live, systems, tau.mean(axis=1) / h
+
+    def _delay_args(self, j0: int, j1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Line offsets and piece matrices of the steps ``j0:j1`` (``dq``, ``dg``)."""
+        offset, start, live, systems, _ = self.tv
+        dq = np.ascontiguousarray(offset[j0:j1])
+        dg = dly.piece_matrices(start[j0:j1], live[j0:j1], self.h, self.Bd_u, systems)
+        return dq, dg
 
     def _reference_step(self) -> Any:
         """The plant over one base step by ``solve_ivp`` (vectors over scenarios)."""
@@ -655,18 +823,31 @@ class _Run:
             np.zeros((1, B)), np.zeros(1), np.zeros(1, dtype=np.int64))
         r = self.rec
         streams, nidx, sidx = self.noise
-        return ((j0, j1, self.total, self.c_steps, self.rec_steps), h, float(limit),
+        args = ((j0, j1, self.total, self.c_steps, self.rec_steps), h, float(limit),
                 self.state, self.plant_arrays, (streams, nidx, sidx, dout, din),
                 (S, P, I, self.exc),
                 (r["x"], r["xdot"], r["v"], r["u_hat"], r["u_bar"], r["x_f"], r["xdot_f"],
                  r["right"], r["left"], r["omega"]), self.flags, (self.hook, self.ref)
                 if (self.hook is not None or self.ref is not None) else None)
+        if self.tv is not None:
+            args = (*args, self._delay_args(j0, j1))
+        if self.act is None:
+            return args
+        m = self.m
+        if self.plant.schedule is not None and j1 > j0:
+            dzr, dzl = self.plant.schedule_table(np.arange(j0, j1) * h, B)
+        else:
+            dzr = dzl = np.zeros((0, m, B))
+        return (*args[:10], (*self.act, dzr, dzl), *args[10:])
 
     def go(self, loop: Any, limit: float, progress: bool) -> Result:
         """Advance every scenario to ``t_final`` (or until all diverged); the result."""
         B, total, h = self.B, self.total, self.h
         div, div_at, div_step = self.flags
         chunk = max(1, min(total + 1, 4096))
+        if self.tv is not None:  # the pieces' matrices of a chunk: at most ~16 MB
+            G = self.tv[0].shape[1] * 2 * self.n * self.m * B
+            chunk = max(1, min(chunk, 2_000_000 // G))
         bar = task = None
         if progress:
             from rich.progress import Progress
@@ -710,7 +891,7 @@ class _Run:
             diverged_at=div_at,
             h=float(h),
             Ts=float(self.controller.Ts),
-            delay_steps=self.D + self.eps,
+            delay_steps=self.D + self.eps if self.tv is None else self.tv[4],
             info=info,
             **rec,
         )
