@@ -67,6 +67,23 @@ def _matrix_str(a: np.ndarray) -> str:
     return "\n".join("[" + "  ".join(f"{v: .6g}" for v in row) + "]" for row in np.atleast_2d(a))
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from receptance import __version__
+
+        typer.echo(f"receptance {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+    )] = False,
+) -> None:
+    pass
+
+
 @app.command()
 def cases() -> None:
     """List the built-in cases."""
