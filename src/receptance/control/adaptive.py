@@ -37,9 +37,11 @@ import numpy as np
 from receptance.errors import DesignError, SimulationError
 
 __all__ = [
+    "BacklashInverse",
     "EstimatorParameters",
     "FixedBreakPoints",
     "Reference15Estimator",
+    "SaturationHandling",
     "SmallGainReport",
     "SquareWave",
     "UIOEstimator",
@@ -48,11 +50,14 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------- helpers
-def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign):
+def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign,
+               used=None, gate=None):
     """One UIO observation; updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place.
 
-    The compiled twin of this step is the estimator block of
-    :func:`receptance.control.compiled.ctl_call` (same operations, same order).
+    ``used``: the estimates ``(r, l)`` of the instant of ``vd`` (tracking law);
+    ``gate``: 1 where the instant of ``vd`` may adapt the break points (0: its command was
+    clipped by the saturation handling). The compiled twin of this step is the estimator
+    block of :func:`receptance.control.blocks.controller_call`.
     """
     w = xi @ PinvT
     w -= xi_prev @ PAdT
@@ -60,8 +65,15 @@ def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, proje
     omega[...] = w
     np.greater(vd, 0.0, out=ar)
     np.less(vd, 0.0, out=al)
-    r -= kr * (w * ar)
-    l_ += kl * (w * al)
+    if gate is not None:
+        ar &= gate > 0
+        al &= gate > 0
+    if used is None:
+        r -= kr * (w * ar)
+        l_ += kl * (w * al)
+    else:  # b <- b + (1 - lambda) (b_meas - b), b_meas = b_used -+ omega
+        r -= kr * ((r - used[0] + w) * ar)
+        l_ += kl * ((used[1] + w - l_) * al)
     if project:
         np.maximum(r, 0.0, out=r)
         np.maximum(l_, 0.0, out=l_)
@@ -91,6 +103,21 @@ def _per_input(value: Any, m: int, name: str, *, positive: bool) -> np.ndarray:
         raise DesignError(
             f"{name} must be >= 0: break points are magnitudes (the dead band is "
             f"-left <= u <= right); got {a.tolist()}"
+        )
+    return a
+
+
+def _forgetting(value: Any, m: int) -> np.ndarray:
+    """A forgetting factor per input, ``0 < lambda < 1``."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DesignError(f"the forgetting factor must be numeric, got {value!r}") from None
+    a = np.full(m, float(a)) if a.ndim == 0 else a
+    if a.shape != (m,) or not np.all((a > 0) & (a < 1)):
+        raise DesignError(
+            f"the forgetting factor must be one value (or one per input, m = {m}) with "
+            f"0 < lambda < 1, got {np.asarray(value).tolist()}; lambda near 1 remembers long"
         )
     return a
 
@@ -174,6 +201,8 @@ class EstimatorParameters:
     Bd_pinv_T, Bd_pinv_Ad_T : ndarray, shape (2n, m), or None
         UIO only: ``(Bd^+)^T`` and ``(Bd^+ Ad)^T``, as in ``omega = xi[k] (Bd^+)^T -
         xi[k-1] (Bd^+ Ad)^T - v[k-d-1]`` (batch-major rows).
+    tracking : bool
+        UIO only: the forgetting-factor law (``gain_right = gain_left = 1 - lambda``).
     """
 
     kind: str
@@ -185,6 +214,7 @@ class EstimatorParameters:
     omega_sign: float = 1.0
     Bd_pinv_T: np.ndarray | None = None
     Bd_pinv_Ad_T: np.ndarray | None = None
+    tracking: bool = False
 
 
 class FixedBreakPoints:
@@ -313,6 +343,7 @@ class UIOEstimator:
         Bd_pinv: Any = None,
         project: bool = True,
         omega_sign: Literal["corrected", "printed"] = "corrected",
+        forgetting: Any = None,
     ) -> None:
         Ad = np.asarray(Ad, dtype=float)
         Bd = np.asarray(Bd, dtype=float)
@@ -351,6 +382,9 @@ class UIOEstimator:
         self._kr = self.gain_right * self.Ts
         self._kl = self.gain_left * self.Ts
         self._sign = 1.0 if omega_sign == "corrected" else -1.0
+        self.forgetting = None if forgetting is None else _forgetting(forgetting, self.m)
+        if self.forgetting is not None:  # the tracking law: the gain per instant is 1 - lambda
+            self._kr = self._kl = 1.0 - self.forgetting
         self.reset(_rows(self._r0, self._l0))
 
     @classmethod
@@ -402,6 +436,9 @@ class UIOEstimator:
         self._r = _initial(self._r0, batch, "initial_right")
         self._l = _initial(self._l0, batch, "initial_left")
         self._vhist = np.zeros((self.d + 1, batch, self.m))  # ring: v[k-1] ... v[k-d-1]
+        if self.forgetting is not None:  # the estimates each pushed v was computed with
+            self._rhist = np.zeros((self.d + 1, batch, self.m))
+            self._lhist = np.zeros((self.d + 1, batch, self.m))
         self._pos = 0  # slot of v[k-d-1] at the next observe
         self._xi_prev = np.zeros((batch, self.N))
         self._have_prev = False
@@ -409,22 +446,34 @@ class UIOEstimator:
         self._adapt_r = np.zeros((batch, self.m), dtype=bool)
         self._adapt_l = np.zeros((batch, self.m), dtype=bool)
 
-    def observe(self, xi: np.ndarray) -> None:
-        """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant."""
-        if self._have_prev:
-            vd = self._vhist[self._pos]  # v[k-d-1]
+    def observe(self, xi: np.ndarray, gate: np.ndarray | None = None) -> bool:
+        """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant.
+
+        ``gate`` (batch, m): 1 where the instant ``k-d-1`` may adapt the break points
+        (the saturation handling passes 0 where it clipped that command). Returns whether
+        an observation was made (not at the first instant).
+        """
+        made = self._have_prev
+        if made:
+            p = self._pos
+            vd = self._vhist[p]  # v[k-d-1]
+            used = None if self.forgetting is None else (self._rhist[p], self._lhist[p])
             _uio_numpy(
                 np.ascontiguousarray(xi, dtype=float), self._xi_prev, vd, self._PinvT,
                 self._PAdT, self._kr, self._kl, self._r, self._l, self._omega, self._adapt_r,
-                self._adapt_l, self.project, self._sign,
+                self._adapt_l, self.project, self._sign, used, gate,
             )
         self._xi_prev[...] = xi
         self._have_prev = True
+        return made
 
     def push(self, v: np.ndarray) -> None:
         """Store ``v[k]``, the virtual control computed at this instant (held over ``Ts``)."""
         # the slot just read held v[k-d-1]; it becomes v[k] (read again d+1 instants later)
         self._vhist[self._pos] = v
+        if self.forgetting is not None:
+            self._rhist[self._pos] = self._r
+            self._lhist[self._pos] = self._l
         self._pos = (self._pos + 1) % (self.d + 1)
 
     # ------------------------------------------------------------ state protocol
@@ -434,7 +483,7 @@ class UIOEstimator:
             kind=self.kernel_kind, m=self.m, history=self.d + 1,
             gain_right=_frozen(self._kr), gain_left=_frozen(self._kl), project=self.project,
             omega_sign=self._sign, Bd_pinv_T=_frozen(self._PinvT),
-            Bd_pinv_Ad_T=_frozen(self._PAdT),
+            Bd_pinv_Ad_T=_frozen(self._PAdT), tracking=self.forgetting is not None,
         )
 
     def state(self) -> dict[str, np.ndarray]:
@@ -449,15 +498,21 @@ class UIOEstimator:
             ``"v_history"``: the pushed ``v``, oldest first, (batch, d + 1, m) (entry 0
             is the ``v[k-d-1]`` the next :meth:`observe` reads); ``"xi_prev"``: the last
             observed ``xi`` (batch, 2n); ``"has_previous"``: whether :meth:`observe` was
-            called since the reset, bool of shape ().
+            called since the reset, bool of shape (). With the tracking law also
+            ``"right_history"``, ``"left_history"``: the estimates each entry of
+            ``v_history`` was computed with (batch, d + 1, m).
         """
         order = (self._pos + np.arange(self.d + 1)) % (self.d + 1)
-        return {
+        out = {
             "right": self._r.copy(), "left": self._l.copy(), "omega": self._omega.copy(),
             "adapted_right": self._adapt_r.copy(), "adapted_left": self._adapt_l.copy(),
             "v_history": np.moveaxis(self._vhist[order], 0, 1).copy(),
             "xi_prev": self._xi_prev.copy(), "has_previous": np.array(self._have_prev),
         }
+        if self.forgetting is not None:
+            out["right_history"] = np.moveaxis(self._rhist[order], 0, 1).copy()
+            out["left_history"] = np.moveaxis(self._lhist[order], 0, 1).copy()
+        return out
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Continue from a :meth:`state` (same keys and shapes, this batch).
@@ -473,7 +528,13 @@ class UIOEstimator:
                                            "adapted_left")}
         shapes.update(v_history=(batch, self.d + 1, m), xi_prev=(batch, self.N),
                       has_previous=())
+        if self.forgetting is not None:
+            shapes.update(right_history=(batch, self.d + 1, m),
+                          left_history=(batch, self.d + 1, m))
         st = _checked(state, shapes, type(self).__name__)
+        if self.forgetting is not None:
+            self._rhist = np.ascontiguousarray(np.moveaxis(st["right_history"], 1, 0))
+            self._lhist = np.ascontiguousarray(np.moveaxis(st["left_history"], 1, 0))
         self._r, self._l, self._omega = st["right"], st["left"], st["omega"]
         self._adapt_r = st["adapted_right"] != 0
         self._adapt_l = st["adapted_left"] != 0
@@ -497,6 +558,14 @@ class UIOEstimator:
     def omega(self) -> np.ndarray:
         """Last observed ``omega[k-d-1]``, shape (batch, m) (read-only)."""
         return _readonly(self._omega)
+
+    def applied(self) -> np.ndarray:
+        """What the actuator applied at ``k-d-1``, ``v[k-d-1] + omega`` (batch, m).
+
+        Valid between :meth:`observe` and :meth:`push` of an instant (the ring's slot of
+        ``v[k-d-1]`` is then the one :meth:`observe` read).
+        """
+        return self._omega + self._sign * self._vhist[self._pos]
 
     @property
     def adapted_right(self) -> np.ndarray:
@@ -650,6 +719,268 @@ class Reference15Estimator:
     omega = UIOEstimator.omega
     adapted_right = UIOEstimator.adapted_right
     adapted_left = UIOEstimator.adapted_left
+
+
+# ------------------------------------------------------------- compensation blocks
+class _Compensation:
+    """What the saturation handling and the backlash inverse share: per-input values,
+    an adaptation gain, a ring of one flag per past sample (the UIO's ``d + 1``)."""
+
+    m: int
+    gain: np.ndarray
+    _fields: tuple[str, ...]
+
+    def _setup(self, initial: dict[str, np.ndarray], gain: Any) -> None:
+        g = np.asarray(gain, dtype=float)
+        g = np.full(self.m, float(g)) if g.ndim == 0 else g
+        if g.shape != (self.m,) or not np.all(np.isfinite(g)) or np.any(g < 0):
+            raise DesignError(
+                f"the {self.label} adaptation gain must be >= 0 (0: fixed), one value or one "
+                f"per input (m = {self.m}); got {np.asarray(gain).tolist()}"
+            )
+        self.gain = g
+        self._init = initial
+        self.step_gain = np.zeros(self.m)
+        self.history = 1
+        self.reset(1)
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the values adapt (a gain > 0 on some input)."""
+        return bool(np.any(self.gain > 0))
+
+    def bind(self, Ts: float, history: int) -> None:
+        """Set by the controller: its sample time (``gain Ts`` per instant) and the ring
+        length (``d + 1`` with a UIO, else 1)."""
+        self.step_gain = self.gain * float(Ts)
+        self.history = int(history)
+
+    def reset(self, batch: int = 1) -> None:
+        """Initial values for ``batch`` scenarios; zero flags in the ring."""
+        self._v = {k: _initial(v, int(batch), f"{self.label} {k}") for k, v in self._init.items()}
+        self._extra_reset(int(batch))
+        self._ring = np.zeros((self.history, int(batch), self.m))
+        self._pos = 0
+
+    def _extra_reset(self, batch: int) -> None:
+        pass
+
+    def oldest(self) -> np.ndarray:
+        """The flag of sample ``k-d-1`` (the one the UIO's ``omega`` of now is about)."""
+        return self._ring[self._pos]
+
+    def _push(self, flag: np.ndarray) -> None:
+        self._ring[self._pos] = flag
+        self._pos = (self._pos + 1) % self.history
+
+    def _ring_state(self) -> np.ndarray:
+        order = (self._pos + np.arange(self.history)) % self.history
+        return np.moveaxis(self._ring[order], 0, 1).copy()
+
+    def _load_ring(self, ring: np.ndarray) -> None:
+        self._ring = np.ascontiguousarray(np.moveaxis(ring, 1, 0))
+        self._pos = 0
+
+
+class SaturationHandling(_Compensation):
+    """The command limited to the actuator's range, for the predictor (anti-windup for the FSP).
+
+    The virtual control ``v`` is clipped to ``[lower, upper]`` before the inverses and held
+    clipped: the predictor's model, the UIO's history and the inverses see the command the
+    actuator can apply, so a saturating actuator no longer opens a gap between the model
+    and the plant that the prediction error would have to carry (the windup of the FSP).
+    With a UIO and ``gain > 0`` the limits adapt from ``omega``: at an instant ``k-d-1``
+    whose command was clipped at ``upper`` the actuator applied ``y = v[k-d-1] + omega =
+    min(upper_used, s_u)`` (the dead-zone inverse in front compensated), a measurement of
+    the limit, so ``upper <- upper + gain Ts (y - upper)`` (the lower limit alike; with a
+    backlash after the saturation ``y + c_r`` and ``y - c_l``, the widths estimated now).
+    The measurement is of the limit itself, not of the error of the estimate used ``d + 1``
+    instants ago, so the delay does not enter the recursion: ``e <- (1 - gain Ts) e`` at
+    every clipped instant, monotone for ``gain Ts <= 1`` (required). An estimate above the
+    true limit converges to it without overshoot; one below it never sees the true limit
+    (the actuator follows, ``y = upper_used``) and stays, a conservative limit: start the
+    estimates at or above the rating.
+
+    Parameters
+    ----------
+    upper, lower : array_like, shape (m,) or (batch, m)
+        Signed limits ``lower < 0 < upper`` (``+-inf``: none on that side).
+    gain : float or array_like, shape (m,)
+        Adaptation gain ``K >= 0`` [1/s] (0: fixed limits).
+    """
+
+    kernel_kind = "saturation"
+    label = "saturation"
+
+    def __init__(self, upper: Any, lower: Any, *, gain: Any = 0.0) -> None:
+        up = np.atleast_1d(np.asarray(upper, dtype=float))
+        lo = np.atleast_1d(np.asarray(lower, dtype=float))
+        if np.any(np.isnan(up)) or np.any(np.isnan(lo)) or np.any(up <= 0) or np.any(lo >= 0):
+            raise DesignError(
+                f"saturation limits must bracket zero, lower < 0 < upper; got upper "
+                f"{up.tolist()}, lower {lo.tolist()} (give the lower limit with its sign)"
+            )
+        self.m = int(up.shape[-1])
+        if lo.shape[-1] != self.m:
+            raise DesignError(f"saturation: {self.m} upper limits but {lo.shape[-1]} lower ones")
+        self._setup({"upper": up, "lower": lo}, gain)
+
+    def limit(self, v: np.ndarray, play: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(clip(v, lower, upper), side)``: side ``+1`` clipped above, ``-1`` below, else 0.
+
+        ``play``: the widths ``(c_r, c_l)`` of a backlash after the saturation; the range
+        of its output ``[lower + c_l, upper - c_r]`` is used.
+        """
+        up, lo = self._v["upper"], self._v["lower"]
+        if play is not None:
+            up, lo = up - play[0], lo + play[1]
+        side = np.where(v > up, 1.0, np.where(v < lo, -1.0, 0.0))
+        # (the order of the compiled step: widths wider than the range give ``lo``)
+        return np.maximum(np.minimum(v, up), lo), side
+
+    def unclipped(self) -> np.ndarray:
+        """1 where the command of ``k-d-1`` was not clipped, else 0."""
+        return (self.oldest() == 0).astype(float)
+
+    def bind(self, Ts: float, history: int) -> None:
+        """As :meth:`_Compensation.bind`; the limit law needs ``gain Ts <= 1``."""
+        super().bind(Ts, history)
+        if np.any(self.step_gain > 1.0):
+            raise DesignError(
+                f"the saturation adaptation gain times Ts must be <= 1 (a monotone law), got "
+                f"gain {self.gain.tolist()} with Ts = {Ts}: lower the gain below {1.0 / Ts:g}"
+            )
+
+    def adapt(self, applied: np.ndarray,
+              play: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """The limit law at an observation instant (before :meth:`push` of this instant).
+
+        ``applied``: the actuator's output at ``k-d-1`` (:meth:`UIOEstimator.applied`);
+        ``play``: the backlash widths ``(c_r, c_l)`` estimated now, if one follows.
+        """
+        side = self.oldest()
+        up, lo = self._v["upper"], self._v["lower"]
+        hi_meas, lo_meas = (applied, applied) if play is None else \
+            (applied + play[0], applied - play[1])
+        up += self.step_gain * ((hi_meas - up) * (side > 0))
+        lo += self.step_gain * ((lo_meas - lo) * (side < 0))
+        np.maximum(up, 0.0, out=up)
+        np.minimum(lo, 0.0, out=lo)
+
+    def push(self, side: np.ndarray) -> None:
+        """Store the clip side of this instant's command."""
+        self._push(side)
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper limits used now, (batch, m) (read-only)."""
+        return _readonly(self._v["upper"])
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower limits used now, (batch, m) (read-only)."""
+        return _readonly(self._v["lower"])
+
+    def state(self) -> dict[str, np.ndarray]:
+        """``"upper"``, ``"lower"`` (batch, m); ``"clip_history"`` (batch, history, m),
+        oldest first (+1 clipped above, -1 below, 0 not)."""
+        return {"upper": self._v["upper"].copy(), "lower": self._v["lower"].copy(),
+                "clip_history": self._ring_state()}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch)."""
+        shape = self._v["upper"].shape
+        st = _checked(state, {"upper": shape, "lower": shape,
+                              "clip_history": (shape[0], self.history, self.m)},
+                      type(self).__name__)
+        self._v = {"upper": st["upper"], "lower": st["lower"]}
+        self._load_ring(st["clip_history"])
+
+
+class BacklashInverse(_Compensation):
+    """The backlash inverse: the command jumps across the gap when ``v`` reverses.
+
+    For the play operator of unit slope (``y = u - c_r`` while pushing, ``y = u + c_l``
+    while pulling; Tao & Kokotovic, *Adaptive Control of Systems with Actuator and Sensor
+    Nonlinearities*, Wiley 1996, ch. 5) the inverse of the sampled command is
+    ``w = v + c_r`` after a rise of ``v``, ``w = v - c_l`` after a fall, the last direction
+    kept while ``v`` stays; then ``y = v`` whenever the estimates are right. With a UIO and
+    ``gain > 0`` the widths adapt from ``omega`` as the break points do: at an instant
+    whose ``v`` rose, the engaged play gave ``omega = c_r_hat - c_r``, so
+    ``c_r <- c_r - gain Ts omega``; after a fall ``c_l <- c_l + gain Ts omega``. With a
+    dead zone adapted at the same time only the sums of the offsets on each side are
+    identifiable (docs/nonlinearities.md).
+
+    Parameters
+    ----------
+    right, left : array_like, shape (m,) or (batch, m)
+        Widths ``c_r, c_l >= 0`` (initial estimates when adapting).
+    gain : float or array_like, shape (m,)
+        Adaptation gain ``K >= 0`` [1/s] (0: fixed widths).
+    """
+
+    kernel_kind = "backlash"
+    label = "backlash"
+
+    def __init__(self, right: Any, left: Any = None, *, gain: Any = 0.0) -> None:
+        r = np.atleast_1d(np.asarray(right, dtype=float))
+        self.m = int(r.shape[-1])
+        r = _per_input(r, self.m, "backlash right width", positive=False)
+        lf = r if left is None else _per_input(left, self.m, "backlash left width",
+                                               positive=False)
+        self._setup({"right": r, "left": lf}, gain)
+
+    def _extra_reset(self, batch: int) -> None:
+        self._dir = np.zeros((batch, self.m))
+
+    def apply(self, v: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
+        """The direction from ``v`` against the last held ``v_prev``, and ``w``."""
+        self._dir = np.where(v > v_prev, 1.0, np.where(v < v_prev, -1.0, self._dir))
+        return v + np.where(self._dir > 0, self._v["right"], 0.0) \
+            - np.where(self._dir < 0, self._v["left"], 0.0)
+
+    def adapt(self, omega: np.ndarray, gate: np.ndarray | None = None) -> None:
+        """The width law at an observation instant; ``gate`` 0 where the command was clipped."""
+        d = self.oldest()
+        up, down = (d > 0).astype(float), (d < 0).astype(float)
+        if gate is not None:
+            up, down = up * gate, down * gate
+        r, lf = self._v["right"], self._v["left"]
+        r -= self.step_gain * (omega * up)
+        lf += self.step_gain * (omega * down)
+        np.maximum(r, 0.0, out=r)
+        np.maximum(lf, 0.0, out=lf)
+
+    def push(self) -> None:
+        """Store the direction of this instant."""
+        self._push(self._dir)
+
+    @property
+    def right(self) -> np.ndarray:
+        """Right widths used now, (batch, m) (read-only)."""
+        return _readonly(self._v["right"])
+
+    @property
+    def left(self) -> np.ndarray:
+        """Left widths used now, (batch, m) (read-only)."""
+        return _readonly(self._v["left"])
+
+    def state(self) -> dict[str, np.ndarray]:
+        """``"right"``, ``"left"``, ``"direction"`` (batch, m); ``"direction_history"``
+        (batch, history, m), oldest first."""
+        return {"right": self._v["right"].copy(), "left": self._v["left"].copy(),
+                "direction": self._dir.copy(), "direction_history": self._ring_state()}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` (same keys and shapes, this batch)."""
+        shape = self._v["right"].shape
+        st = _checked(state, {"right": shape, "left": shape, "direction": shape,
+                              "direction_history": (shape[0], self.history, self.m)},
+                      type(self).__name__)
+        self._v = {"right": st["right"], "left": st["left"]}
+        self._dir = st["direction"]
+        self._load_ring(st["direction_history"])
 
 
 # ------------------------------------------------------------------------- excitation

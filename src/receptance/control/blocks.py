@@ -49,6 +49,7 @@ def structure(pack: K.ControllerPack, shared: bool = True,
         "ekind": int(I[K.H_EKIND]), "mode": int(I[K.H_MODE]),
         "project": int(I[K.H_PROJECT]), "nz": int(I[K.H_NZ]), "nlu": int(I[K.H_NLU]),
         "coo": coo, "shared": bool(shared), "noise": bool(has_noise),
+        "track": int(I[K.H_TRACK]), "bl": int(I[K.H_BL]), "sat": int(I[K.H_SAT]),
     }
 
 
@@ -142,11 +143,23 @@ def _estimate(s: Src, st: dict[str, Any], W: int) -> None:
                     s(f"om{i}_{w} = w_")
                     s(f"fr_ = {fl.sel('vd_ > 0.0', '1.0', '0.0')}")
                     s(f"fl_ = {fl.sel('vd_ < 0.0', '1.0', '0.0')}")
+                    if st["sat"]:  # a clipped command says nothing of the dead zone
+                        s(f"cd_ = {fl.load(f'S[pch + np.uint64({i}), b_{w}]')}")
+                        s(f"nc_ = {fl.sel('cd_ == 0.0', '1.0', '0.0')}")
+                        s("fr_ = fr_ * nc_")
+                        s("fl_ = fl_ * nc_")
                     s(f"ar{i}_{w} = fr_")
                     s(f"al{i}_{w} = fl_")
-                    s(f"tr_ = r{i}_{w} - kr_{i} * (w_ * fr_)")
-                    s(f"tl_ = l{i}_{w} + kl_{i} * (w_ * fl_)")
+                    if st["track"]:  # b <- b + (1 - lambda)(b_meas - b), b_meas = b_used -+ w
+                        s(f"rd_ = {fl.load(f'S[prh + np.uint64({i}), b_{w}]')}")
+                        s(f"ld_ = {fl.load(f'S[plh + np.uint64({i}), b_{w}]')}")
+                        s(f"tr_ = r{i}_{w} - kr_{i} * ((r{i}_{w} - rd_ + w_) * fr_)")
+                        s(f"tl_ = l{i}_{w} + kl_{i} * ((ld_ + w_ - l{i}_{w}) * fl_)")
+                    else:
+                        s(f"tr_ = r{i}_{w} - kr_{i} * (w_ * fr_)")
+                        s(f"tl_ = l{i}_{w} + kl_{i} * (w_ * fl_)")
                     _store_estimates(s, i, w, project)
+                    _adapt_compensation(s, st, i, w)
         for w in lanes:
             for i in range(N):
                 s(f"xp{i}_{w} = me{i}_{w}")
@@ -164,6 +177,73 @@ def _estimate(s: Src, st: dict[str, Any], W: int) -> None:
                 _store_estimates(s, i, w, project)
 
 
+def _adapt_compensation(s: Src, st: dict[str, Any], i: int, w: int) -> None:
+    """Saturation limits and backlash widths adapted from the UIO's ``w_`` (input ``i``).
+
+    The limit of a side adapts when the command of ``k-d-1`` was clipped on that side,
+    towards the output the actuator applied then, ``y = v[k-d-1] + omega`` (``s <- s +
+    gs (y -+ c - s)``, ``c`` the backlash width that follows); the backlash widths when
+    it moved up (``c_r <- c_r - gb omega``) or down (``c_l <- c_l + gb omega``) and was
+    not clipped. Widths stay ``>= 0``, the upper limit ``>= 0`` and the lower ``<= 0``.
+    """
+    fl = s.fl
+    if st["sat"]:
+        u_, l_ = f"ssu{i}_{w}", f"ssl{i}_{w}"
+        s(f"ct_ = {fl.sel('cd_ > 0.0', '1.0', '0.0')}")
+        s(f"cb_ = {fl.sel('cd_ < 0.0', '1.0', '0.0')}")
+        s("y_ = w_ + sign * vd_")
+        hi, lo = ((f"y_ + bcr{i}_{w}", f"y_ - bcl{i}_{w}") if st["bl"] else ("y_", "y_"))
+        s(f"{u_} = {u_} + gs_{i} * (({hi} - {u_}) * ct_)")
+        s(f"{l_} = {l_} + gs_{i} * (({lo} - {l_}) * cb_)")
+        s(f"{u_} = {fl.sel(f'{u_} < 0.0', '0.0', u_)}")
+        s(f"{l_} = {fl.sel(f'{l_} > 0.0', '0.0', l_)}")
+    if st["bl"]:
+        r_, l_ = f"bcr{i}_{w}", f"bcl{i}_{w}"
+        s(f"dh_ = {fl.load(f'S[pdh + np.uint64({i}), b_{w}]')}")
+        s(f"bu_ = {fl.sel('dh_ > 0.0', '1.0', '0.0')}")
+        s(f"bd_ = {fl.sel('dh_ < 0.0', '1.0', '0.0')}")
+        if st["sat"]:
+            s("bu_ = bu_ * nc_")
+            s("bd_ = bd_ * nc_")
+        s(f"{r_} = {r_} - gb_{i} * (w_ * bu_)")
+        s(f"{l_} = {l_} + gb_{i} * (w_ * bd_)")
+        s(f"{r_} = {fl.sel(f'{r_} < 0.0', '0.0', r_)}")
+        s(f"{l_} = {fl.sel(f'{l_} < 0.0', '0.0', l_)}")
+
+
+def _limit_backlash(s: Src, st: dict[str, Any], i: int, w: int) -> None:
+    """The saturation handling and the backlash inverse of ``vv_`` (input ``i``).
+
+    ``vv_`` is clipped to ``[s_l, s_u]`` (``cf`` records the side) and held as ``v``: the
+    predictor's model and the UIO see the command the actuator can apply (anti-windup for
+    the FSP). With a backlash after the saturation (the plant's order: dead zone,
+    saturation, backlash) the range of its output, ``[s_l + c_l, s_u - c_r]``, is used, so
+    the backlash inverse's output stays within ``[s_l, s_u]``. The backlash inverse then
+    adds ``c_r`` after a rise of ``v`` and subtracts ``c_l`` after a fall (the direction is
+    kept while ``v`` stays); the dead-zone inverse follows.
+    """
+    fl = s.fl
+    if st["sat"]:
+        u_, l_, c_ = f"ssu{i}_{w}", f"ssl{i}_{w}", f"cf{i}_{w}"
+        if st["bl"]:  # the play follows the saturation: the output's range is narrower
+            s(f"hi_ = {u_} - bcr{i}_{w}")
+            s(f"lo_ = {l_} + bcl{i}_{w}")
+            u_, l_ = "hi_", "lo_"
+        s(f"{c_} = {fl.sel(f'vv_ < {l_}', '-1.0', '0.0')}")
+        s(f"{c_} = {fl.sel(f'vv_ > {u_}', '1.0', c_)}")
+        s(f"vv_ = {fl.sel(f'vv_ > {u_}', u_, 'vv_')}")
+        s(f"vv_ = {fl.sel(f'vv_ < {l_}', l_, 'vv_')}")
+    if st["bl"]:
+        d_ = f"bdn{i}_{w}"
+        s(f"{d_} = {fl.sel(f'vv_ < hv{i}_{w}', '-1.0', d_)}")
+        s(f"{d_} = {fl.sel(f'vv_ > hv{i}_{w}', '1.0', d_)}")
+    s(f"hv{i}_{w} = vv_")
+    if st["bl"]:
+        d_ = f"bdn{i}_{w}"
+        s(f"vv_ = vv_ + ({fl.sel(f'{d_} > 0.0', f'bcr{i}_{w}', '0.0')}) - "
+          f"({fl.sel(f'{d_} < 0.0', f'bcl{i}_{w}', '0.0')})")
+
+
 def _feedback_inverse(s: Src, st: dict[str, Any], W: int, exc: str | None) -> None:
     """``v = F x_f' + G x_f`` (+ excitation), held; ``u_hat`` by the dead-zone inverse."""
     n, m, mode = st["n"], st["m"], st["mode"]
@@ -176,7 +256,7 @@ def _feedback_inverse(s: Src, st: dict[str, Any], W: int, exc: str | None) -> No
             tb = " + ".join(f"pGT_{j * m + i} * pr{j}_{w}" for j in range(n))
             s(f"vv_ = ({ta}) + ({tb})")
             s("vv_ = vv_ + exc")
-            s(f"hv{i}_{w} = vv_")
+            _limit_backlash(s, st, i, w)
             r, l = f"r{i}_{w}", f"l{i}_{w}"
             if mode == 0:  # smooth inverse: u = v + sat(beta v) in [-l, r]
                 s("sat_ = beta * vv_")
@@ -245,8 +325,12 @@ def controller_call(s: Src, st: dict[str, Any], W: int, exc: str | None = None) 
     n, m = st["n"], st["m"]
     lanes = range(W)
     _predict(s, st, W)
+    rings = [(f, o) for f, o, on in (("prh", "rh", st["track"]), ("plh", "lh", st["track"]),
+                                     ("pdh", "dh", st["bl"]), ("pch", "ch", st["sat"])) if on]
     s("if kq == 0:")
     with s.block():
+        for f, o in rings:  # the slot of sample k-d-1 (read), then of sample k (written)
+            s(f"{f} = np.uint64(I[{getattr(K, 'S_' + o.upper())}] + (sq % nh) * {m})")
         _estimate(s, st, W)
         _feedback_inverse(s, st, W, exc)
         if st["ekind"] == K.E_UIO:  # the v history of the UIO
@@ -257,6 +341,11 @@ def controller_call(s: Src, st: dict[str, Any], W: int, exc: str | None = None) 
             for w in lanes:
                 for i in range(m):
                     s(f"S[np.uint64(o_vh + {i}), b_{w}] = hv{i}_{w}")
+        held = {"prh": "r", "plh": "l", "pdh": "bdn", "pch": "cf"}
+        for f, _ in rings:
+            for w in lanes:
+                for i in range(m):
+                    s(f"S[{f} + np.uint64({i}), b_{w}] = {held[f]}{i}_{w}")
         for w in lanes:
             for i in range(n):
                 s(f"hxf{i}_{w} = pr{i}_{w}")
@@ -281,6 +370,14 @@ def carried(st: dict[str, Any], w: int,
         out += [(f"{v}{i}_{w}", row(f"o_{o} + {i}")) for v, o in (
             ("hv", "hv"), ("hu", "hu"), ("ubr", "ubar"), ("r", "r"), ("l", "l"), ("om", "om"),
             ("ar", "ar"), ("al", "al"))]
+        # the compensation blocks' offsets are read from I where used (the layout of a
+        # controller without them is unchanged)
+        if st["bl"]:
+            out += [(f"{v}{i}_{w}", row(f"I[{f}] + {i}")) for v, f in (
+                ("bcr", K.S_CR), ("bcl", K.S_CL), ("bdn", K.S_DIR))]
+        if st["sat"]:
+            out += [(f"{v}{i}_{w}", row(f"I[{f}] + {i}")) for v, f in (("ssu", K.S_SU),
+                                                                      ("ssl", K.S_SL))]
         if per_input is not None:
             out += per_input(i)
     out += [(f"hxf{i}_{w}", row(f"o_hxf + {i}")) for i in range(n)]
@@ -327,5 +424,9 @@ def parameters(s: Src, st: dict[str, Any]) -> None:
     for i in range(m):
         s(f"kr_{i} = P[I[{K.P_KR}] + {i}]")
         s(f"kl_{i} = P[I[{K.P_KL}] + {i}]")
+        if st["bl"]:
+            s(f"gb_{i} = P[I[{K.P_GB}] + {i}]")
+        if st["sat"]:
+            s(f"gs_{i} = P[I[{K.P_GS}] + {i}]")
     s(f"beta = P[I[{K.P_BETA}]]")
     s(f"sign = P[I[{K.P_SIGN}]]")

@@ -50,7 +50,11 @@ E_NONE, E_FIXED, E_UIO, E_REF15 = 0, 1, 2, 3
  S_HV, S_HU, S_HXF, S_HXDF, S_XHAT, S_LINE, S_Z, S_LU,
  S_R, S_L, S_OM, S_AR, S_AL, S_VH, S_XIP, S_UBAR,
  P_FT, P_GT, P_AD, P_BD, P_PINVT, P_PADT, P_KR, P_KL, P_VALS, P_BETA, P_SIGN,
- HEADER) = range(43)
+ # the compensation blocks (issue 14): the tracking law's histories of the estimates,
+ # the backlash inverse (widths, direction, its history), the saturation handling
+ # (limits, the clip side's history) and their adaptation gains
+ H_TRACK, H_BL, H_SAT, S_RH, S_LH, S_CR, S_CL, S_DIR, S_DH, S_SU, S_SL, S_CH, P_GB, P_GS,
+ HEADER) = range(57)
 
 
 # =============================================================================
@@ -251,6 +255,11 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
         if ekind == E_UIO:
             nh, sign = int(par.history), float(par.omega_sign)
             PinvT, PAdT = par.Bd_pinv_T, par.Bd_pinv_Ad_T
+    track = int(ekind == E_UIO and bool(getattr(par, "tracking", False)))
+    sat, bl = getattr(ctl, "saturation", None), getattr(ctl, "backlash", None)
+    for block, kind in ((sat, "saturation"), (bl, "backlash")):
+        if block is not None and kernel_kind(block) != kind:
+            return None
     state = ctl.state()
     if est is not None and np.shape(state["estimator.right"]) != (B, m):
         return None
@@ -261,10 +270,15 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
     pk._I[H_MODE] = {"smooth": 0, "exact": 1, "none": 2}[ctl.inverse]
     pk._I[H_PROJECT], pk._I[H_D], pk._I[H_NH] = project, d, nh
     pk._I[H_NZ], pk._I[H_NLU] = nz, nlu
+    pk._I[H_TRACK], pk._I[H_BL], pk._I[H_SAT] = track, int(bl is not None), int(sat is not None)
     for field, count in ((S_HV, m), (S_HU, m), (S_HXF, n), (S_HXDF, n), (S_XHAT, 2 * N),
                          (S_LINE, d * N), (S_Z, 2 * nz), (S_LU, nlu), (S_R, m), (S_L, m),
                          (S_OM, m), (S_AR, m), (S_AL, m), (S_VH, nh * m), (S_XIP, N),
-                         (S_UBAR, m)):
+                         (S_UBAR, m), (S_RH, track * nh * m), (S_LH, track * nh * m),
+                         (S_CR, m if bl else 0), (S_CL, m if bl else 0),
+                         (S_DIR, m if bl else 0), (S_DH, nh * m if bl else 0),
+                         (S_SU, m if sat else 0), (S_SL, m if sat else 0),
+                         (S_CH, nh * m if sat else 0)):
         pk._rows(field, count)
     rows, cols, vals, ptr = _coo_parts(parts["coo"])
     first = np.ones(rows.size, dtype=np.int64)
@@ -276,7 +290,9 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
     pk._ints(H_PTR, ptr)
     for field, value in ((P_FT, ctl.F.T), (P_GT, ctl.G.T), (P_AD, parts["Ad"]),
                          (P_BD, parts["Bd"]), (P_PINVT, PinvT), (P_PADT, PAdT), (P_KR, kr),
-                         (P_KL, kl), (P_VALS, vals), (P_BETA, ctl.beta), (P_SIGN, sign)):
+                         (P_KL, kl), (P_VALS, vals), (P_BETA, ctl.beta), (P_SIGN, sign),
+                         (P_GB, np.zeros(0) if bl is None else bl.step_gain),
+                         (P_GS, np.zeros(0) if sat is None else sat.step_gain)):
         pk._par(field, value)
     pk._finish()
     pack_state(ctl, pk, state)
@@ -342,6 +358,21 @@ def unpack_state(ctl: Any, pack: ControllerPack) -> dict[str, np.ndarray]:
                    xi_prev=pack.rows(S_XIP, N), has_previous=np.array(samples > 0))
     elif pack.ekind == E_REF15:
         est["v_prev"] = pack.rows(S_VH, m)
+    nh = int(pack.I[H_NH])
+    order = (_samples(calls, ctl.ratio) + np.arange(nh)) % nh  # oldest first
+
+    def ring(field: int) -> np.ndarray:
+        return np.moveaxis(pack.slots(field, nh, m)[order], 0, 1)
+
+    if int(pack.I[H_TRACK]):
+        est.update(right_history=ring(S_RH), left_history=ring(S_LH))
+    if int(pack.I[H_SAT]):
+        out.update({"saturation.upper": pack.rows(S_SU, m), "saturation.lower":
+                    pack.rows(S_SL, m), "saturation.clip_history": ring(S_CH)})
+    if int(pack.I[H_BL]):
+        out.update({"backlash.right": pack.rows(S_CR, m), "backlash.left": pack.rows(S_CL, m),
+                    "backlash.direction": pack.rows(S_DIR, m),
+                    "backlash.direction_history": ring(S_DH)})
     out.update({f"predictor.{k}": v for k, v in pred.items()})
     out.update({f"estimator.{k}": v for k, v in est.items()})
     return out
@@ -409,6 +440,26 @@ def pack_state(ctl: Any, pack: ControllerPack, state: dict[str, Any]) -> None:
         pack.set_rows(S_XIP, est["xi_prev"])
     elif pack.ekind == E_REF15:
         pack.set_rows(S_VH, est["v_prev"])
+    nh = int(pack.I[H_NH])
+    where = (_samples(calls, ctl.ratio) + np.arange(nh)) % nh
+
+    def set_ring(field: int, value: Any) -> None:
+        slots = np.empty((nh, pack.batch, m))
+        slots[where] = np.moveaxis(np.asarray(value, dtype=float), 1, 0)
+        pack.set_slots(field, slots)
+
+    if int(pack.I[H_TRACK]):
+        set_ring(S_RH, est["right_history"])
+        set_ring(S_LH, est["left_history"])
+    if int(pack.I[H_SAT]):
+        pack.set_rows(S_SU, state["saturation.upper"])
+        pack.set_rows(S_SL, state["saturation.lower"])
+        set_ring(S_CH, state["saturation.clip_history"])
+    if int(pack.I[H_BL]):
+        pack.set_rows(S_CR, state["backlash.right"])
+        pack.set_rows(S_CL, state["backlash.left"])
+        pack.set_rows(S_DIR, state["backlash.direction"])
+        set_ring(S_DH, state["backlash.direction_history"])
     pack.calls = calls
 
 

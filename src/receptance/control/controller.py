@@ -25,8 +25,10 @@ import numpy as np
 
 from receptance.control import compiled, export, program
 from receptance.control.adaptive import (
+    BacklashInverse,
     FixedBreakPoints,
     Reference15Estimator,
+    SaturationHandling,
     SquareWave,
     UIOEstimator,
 )
@@ -79,6 +81,14 @@ class Controller:
         Saturation slope of the smooth inverse.
     excitation : SquareWave or callable, optional
         ``t -> value`` added to ``v`` on every input.
+    saturation : SaturationHandling, optional
+        ``v`` clipped to the actuator's range before the inverses and held clipped, so the
+        predictor's model and the UIO see the command the actuator applies (anti-windup for
+        the FSP); its limits adapt from the UIO's ``omega`` when its gain is > 0.
+    backlash : BacklashInverse, optional
+        The backlash inverse between the saturation handling and the dead-zone inverse
+        (the chain inverts the plant's ``backlash(sat(dead_zone(u)))``); its widths adapt
+        from the UIO's ``omega`` when its gain is > 0.
     compiled : bool, optional
         ``True`` (the default): when the kernel knows every block, one compiled call per
         :meth:`step` runs the predictor, the estimator, the feedback and the inverse on
@@ -123,6 +133,8 @@ class Controller:
         beta: float = 1e6,
         excitation: SquareWave | Any = None,
         compiled: bool | None = None,
+        saturation: SaturationHandling | None = None,
+        backlash: BacklashInverse | None = None,
     ) -> None:
         F = np.asarray(F, dtype=float)
         G = np.asarray(G, dtype=float)
@@ -176,6 +188,19 @@ class Controller:
             )
         self.ratio = int(round(ratio))
         self.excitation = excitation
+        self.saturation, self.backlash = saturation, backlash
+        uio = getattr(estimator, "kind", None) == "uio"
+        for name, block in (("saturation", saturation), ("backlash", backlash)):
+            if block is None:
+                continue
+            if block.m != m:
+                raise DesignError(f"the {name} block has {block.m} inputs, the gains have {m}")
+            if block.adaptive and not uio:
+                raise DesignError(
+                    f"the adaptive {name} block learns from the UIO's omega: give a "
+                    "UIOEstimator, or a zero gain (fixed values)"
+                )
+            block.bind(self.Ts, estimator.d + 1 if uio else 1)
         self._FT = np.ascontiguousarray(self.F.T)
         self._GT = np.ascontiguousarray(self.G.T)
         self._kind = getattr(estimator, "kind", "none")
@@ -195,6 +220,8 @@ class Controller:
             self.predictor.reset(batch)
         if self.estimator is not None:
             self.estimator.reset(batch)
+        for block in self._compensation():
+            block.reset(batch)
         self._k = 0
         self._v = np.zeros((batch, self.m))
         self._u = np.zeros((batch, self.m))
@@ -234,12 +261,18 @@ class Controller:
         if k % self.ratio == 0:
             est = self.estimator
             kind = self._kind
+            sat, bl = self.saturation, self.backlash
             if kind == "uio":
                 n = self.n
                 xi = self._xi
                 xi[:, :n] = x
                 xi[:, n:] = xdot
-                est.observe(xi)
+                gate = sat.unclipped() if sat is not None else None
+                if est.observe(xi, gate):  # the compensation blocks learn from omega too
+                    if sat is not None:
+                        sat.adapt(est.applied(), None if bl is None else (bl.right, bl.left))
+                    if bl is not None:
+                        bl.adapt(est.omega, gate)
             elif kind == "reference15":
                 est.observe(ubar)
             if self.excitation is not None:
@@ -247,6 +280,8 @@ class Controller:
             v, u = self._feedback_numpy(xf, xdf, est)
             if kind in ("uio", "reference15"):
                 est.push(v)
+            if bl is not None:
+                bl.push()
             self._v = v
             self._u = u
             self._xf = xf
@@ -303,15 +338,23 @@ class Controller:
         v += xf @ self._GT
         if self.excitation is not None:
             v += self._exc
+        if self.saturation is not None:  # held clipped: the model sees what is applied
+            bl = self.backlash
+            v, side = self.saturation.limit(v, None if bl is None else (bl.right, bl.left))
+            self.saturation.push(side)
+        w = v if self.backlash is None else self.backlash.apply(v, self._v)
         if self.inverse == "smooth":
             r, lft = est.right, est.left
-            u = v + np.minimum(np.maximum(self.beta * v, -lft), r)
+            u = w + np.minimum(np.maximum(self.beta * w, -lft), r)
         elif self.inverse == "exact":
             r, lft = est.right, est.left
-            u = v + np.where(v > 0, r, 0.0) - np.where(v < 0, lft, 0.0)
+            u = w + np.where(w > 0, r, 0.0) - np.where(w < 0, lft, 0.0)
         else:
-            u = v
+            u = w
         return v, u
+
+    def _compensation(self) -> list[Any]:
+        return [b for b in (self.saturation, self.backlash) if b is not None]
 
     def sync(self) -> None:
         """Copy the compiled runtime state into the predictor and estimator objects.
@@ -352,10 +395,14 @@ class Controller:
         out = {"calls": np.array(self._k), "v": np.array(self._v, dtype=float),
                "u_hat": np.array(self._u, dtype=float), "x_f": np.array(self._xf, dtype=float),
                "xdot_f": np.array(self._xdf, dtype=float), "excitation": np.array(self._exc)}
-        for name, block in (("predictor", self.predictor), ("estimator", self.estimator)):
+        for name, block in self._blocks():
             if block is not None:
                 out.update({f"{name}.{k}": v for k, v in self._block_state(name, block).items()})
         return out
+
+    def _blocks(self) -> tuple[tuple[str, Any], ...]:
+        return (("predictor", self.predictor), ("estimator", self.estimator),
+                ("saturation", self.saturation), ("backlash", self.backlash))
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Continue from a :meth:`state` (same keys and shapes, this batch; either engine's).
@@ -383,7 +430,7 @@ class Controller:
     def _load(self, state: dict[str, Any]) -> None:
         """:meth:`load_state` into this object and its blocks (not the packed arrays)."""
         own = ("calls", "v", "u_hat", "x_f", "xdot_f", "excitation")
-        parts: dict[str, dict[str, Any]] = {"predictor": {}, "estimator": {}}
+        parts: dict[str, dict[str, Any]] = {name: {} for name, _ in self._blocks()}
         unknown = []
         for key, value in state.items():
             name, _, sub = key.partition(".")
@@ -403,8 +450,7 @@ class Controller:
                 raise SimulationError(f"Controller.load_state: {key!r} has shape {a.shape}, "
                                       f"expected ({B}, {width}) (call reset(batch) first)")
             arrays[key] = a
-        for name in ("predictor", "estimator"):
-            block = getattr(self, name)
+        for name, block in self._blocks():
             if block is not None:
                 if not callable(getattr(block, "load_state", None)):
                     raise SimulationError(f"the {name} ({type(block).__name__}) has no "

@@ -38,12 +38,14 @@ __all__ = ["CC_FLAGS", "SCHEMA_VERSION", "CController", "ExportedController", "c
 CC_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
 
 #: version of the exported fields (JSON, MAT and the C header's ``CTRL_SCHEMA``)
-SCHEMA_VERSION = 1
+#: 2: the packed layout I gained the compensation blocks' fields (issue 14)
+SCHEMA_VERSION = 2
 FORMATS = ("c", "json", "mat")
 #: the C rendering's I/O: arrays of the one scenario
 _C_IO = {"x": "x[{i}]", "xdot": "xdot[{i}]", "ubar": "ubar[{i}]", "u": "u_hat[{i}]",
          "exc": "ctrl_excitation(sq)"}
-_INTS = {"ratio", "dd", "nh", "kn", "par", "kd", "kq", "sq", "slot", "vpos"}
+_INTS = {"ratio", "dd", "nh", "kn", "par", "kd", "kq", "sq", "slot", "vpos", "prh", "plh",
+         "pdh", "pch"}
 
 
 def _packed(ctl: Any) -> tuple[Any, K.ControllerPack]:
@@ -352,6 +354,12 @@ def export_dict(ctl: Any, meta: dict[str, Any] | None = None) -> dict[str, Any]:
         out["estimator"] = {k: v for k, v in _fields(est.runtime_parameters()).items()}
         out["estimator"].update(initial_right=np.asarray(est.right)[0],
                                 initial_left=np.asarray(est.left)[0])
+    for name in ("saturation", "backlash"):  # the compensation blocks: initial values, gains
+        block = getattr(c, name, None)
+        if block is not None:
+            out[name] = {**{k: np.asarray(v)[0] for k, v in block.state().items()
+                            if not k.endswith("history") and k != "direction"},
+                         "gain": block.gain, "gain_per_sample": block.step_gain}
     return out
 
 

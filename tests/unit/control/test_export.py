@@ -89,7 +89,7 @@ def test_json_fields_say_what_runs(tmp_path):
     case = load_case("case1")
     (path,) = export_case(case, tmp_path, "json")
     d = json.loads(path.read_text())
-    assert d["schema"] == 1 and d["predictor_kind"] == "continuous_fsp"
+    assert d["schema"] == 2 and d["predictor_kind"] == "continuous_fsp"
     assert d["estimator_kind"] == "uio" and d["inverse"] == "smooth"
     np.testing.assert_allclose(d["F"], [[-2.0, -2.0]], atol=1e-12)  # F1 of section 4.2.1
     assert d["meta"]["case"] == "case1" and d["meta"]["dof_units"] == "m, m"

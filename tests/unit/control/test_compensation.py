@@ -1,0 +1,339 @@
+"""The compensation blocks of issue 14 on their own: laws, inverses, bad input.
+
+A small exact sampled loop (ZOH plant, input delay of d samples, the UIO observing it)
+checks each adaptation law against the recursion it must follow: the dissertation's law
+(C.4), the tracking law's geometric decay and its lag on a ramp, the backlash widths and
+the saturation limits converging to the true ones.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from receptance.control.adaptive import (
+    BacklashInverse,
+    FixedBreakPoints,
+    Reference15Estimator,
+    SaturationHandling,
+    UIOEstimator,
+)
+from receptance.control.controller import Controller
+from receptance.errors import DesignError
+from receptance.models.system import SecondOrderSystem
+
+TS, D = 0.1, 3
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return SecondOrderSystem([[1.0]], [[0.2]], [[4.0]], [[1.0]]).zoh(TS)
+
+
+def _loop(zoh, est, actuator, v_of, steps, command=None):
+    """The UIO on an exact ZOH plant with input delay D: ``actuator(u, k) -> ubar``;
+    ``command(v, k) -> (held v, u)`` (default: ``v`` and the exact inverse for ``v > 0``)."""
+    xi = np.zeros(2)
+    line = [0.0] * D
+    out = []
+    for k in range(steps):
+        est.observe(xi[None])
+        v = np.array([[v_of(k)]])
+        held, u = command(v, k) if command is not None else (v, v + est.right)
+        est.push(held)
+        line.append(float(actuator(float(u[0, 0]), k)))
+        xi = zoh.Ad @ xi + zoh.Bd[:, 0] * line.pop(0)
+        out.append((est.right[0, 0], est.left[0, 0], float(est.omega[0, 0])))
+    return np.array(out)
+
+
+def _uio(zoh, **kw):
+    return UIOEstimator(zoh.Ad, zoh.Bd, D, TS, 0.5, 0.5, 1.4, 1.4, Bd_pinv=zoh.Bd_pinv, **kw)
+
+
+def test_default_law_follows_the_delayed_recursion_c4(plant):
+    """e[k] = e[k-1] - K Ts e[k-d-1] at every instant (v > 0: the right side adapts)."""
+    b = 0.9
+    est = _uio(plant)
+    r = _loop(plant, est, lambda u, k: max(u - b, 0.0), lambda k: 1.0 + 0.5 * np.sin(0.3 * k),
+              80)[:, 0]
+    e = r - b  # e[j]: the estimate the command of instant j was computed with
+    k = np.arange(D + 1, e.size)  # from the first observation of a command
+    np.testing.assert_allclose(e[k], e[k - 1] - 0.5 * TS * e[k - D - 1], atol=1e-12)
+    assert abs(e[-1]) < 0.5 * abs(e[0])
+
+
+def test_tracking_law_decays_geometrically_and_lags_a_ramp_as_derived(plant):
+    lam, b = 0.7, 0.9
+    est = _uio(plant, forgetting=lam)
+    r = _loop(plant, est, lambda u, k: max(u - b, 0.0), lambda k: 1.0 + 0.5 * np.sin(0.3 * k),
+              40)[:, 0]
+    e = r[D + 1:] - b  # from the first observation of a command
+    np.testing.assert_allclose(e[1:], lam * e[:-1], rtol=1e-9, atol=1e-15)
+    # a ramp b(t) = 0.5 + rate t: the estimate lags by Ts (d + 1 + lam / (1 - lam))
+    rate = 0.02
+    est = _uio(plant, forgetting=lam)
+    r = _loop(plant, est, lambda u, k: max(u - (0.5 + rate * k * TS), 0.0),
+              lambda k: 2.0 + 0.5 * np.sin(0.3 * k), 200)[:, 0]
+    lag = ((0.5 + rate * np.arange(200) * TS) - r)[-1] / rate
+    assert lag == pytest.approx(TS * (D + 1 + lam / (1 - lam)), rel=1e-9)
+
+
+def test_tracking_law_is_stable_where_the_delayed_law_is_not(plant):
+    """K Ts = 0.5 with d = 3: the delayed recursion diverges, the tracking law converges."""
+    b = 0.9
+    fast = UIOEstimator(plant.Ad, plant.Bd, D, TS, 5.0, 5.0, 1.4, 1.4)
+    r = _loop(plant, fast, lambda u, k: max(u - b, 0.0), lambda k: 3.0, 60)[:, 0]
+    assert np.max(np.abs(r[-10:] - b)) > 0.5 or np.any(r == 0.0)
+    track = _uio(plant, forgetting=0.5)
+    r = _loop(plant, track, lambda u, k: max(u - b, 0.0), lambda k: 3.0, 60)[:, 0]
+    assert abs(r[-1] - b) < 1e-9
+
+
+def _play(right, left):
+    state = {"y": 0.0}
+
+    def f(u, k):
+        state["y"] = max(u - right, min(u + left, state["y"]))
+        return state["y"]
+    return f
+
+
+def test_backlash_inverse_with_the_true_widths_makes_the_play_transparent():
+    bl = BacklashInverse(0.3, 0.2)
+    play = _play(0.3, 0.2)
+    v_prev = np.zeros((1, 1))
+    rng = np.random.default_rng(1)
+    vs = np.cumsum(rng.normal(size=60))
+    ys = []
+    for v in vs:
+        w = bl.apply(np.array([[v]]), v_prev)
+        ys.append(play(float(w[0, 0]), 0))
+        v_prev = np.array([[v]])
+    np.testing.assert_allclose(ys, vs, atol=1e-12)
+
+
+def test_backlash_widths_adapt_from_omega_to_the_true_ones(plant):
+    est = _uio(plant)
+    bl = BacklashInverse(0.0, 0.6, gain=2.0)
+    bl.bind(TS, D + 1)
+    bl.reset(1)
+    state = {"vp": np.zeros((1, 1))}
+
+    def command(v, k):
+        w = bl.apply(v, state["vp"])
+        state["vp"] = v
+        return v, w
+
+    orig_observe = est.observe
+
+    def observe(xi, gate=None):  # the controller's order: observe, adapt, command, push
+        if orig_observe(xi, gate):
+            bl.adapt(est.omega)
+        return True
+
+    est.observe = observe
+    orig_push = est.push
+    est.push = lambda v: (orig_push(v), bl.push())
+    _loop(plant, est, _play(0.25, 0.35), lambda k: 2.0 * np.sin(2 * np.pi * k / 40), 4000,
+          command)
+    np.testing.assert_allclose([bl.right[0, 0], bl.left[0, 0]], [0.25, 0.35], atol=1e-6)
+
+
+def _saturated_run(plant, start, limit, steps=1500):
+    """The UIO and the saturation handling (limits ``+-start``, gain 2/s) on an actuator
+    that clips at ``+-limit``; the upper-limit estimate at every instant."""
+    est = _uio(plant)
+    sat = SaturationHandling(start, -start, gain=2.0)
+    sat.bind(TS, D + 1)
+    sat.reset(1)
+
+    def command(v, k):
+        vs, side = sat.limit(v)
+        sat.push(side)
+        return vs, vs
+
+    orig = est.observe
+
+    def observe(xi, gate=None):  # the controller's order: observe, adapt, command, push
+        if orig(xi, sat.unclipped()):
+            sat.adapt(est.applied())
+        return True
+
+    est.observe = observe
+    ups = []
+    _loop(plant, est, lambda u, k: min(max(u, -limit), limit),
+          lambda k: (ups.append(sat.upper[0, 0]), 4.0 * np.sin(2 * np.pi * k / 40))[1],
+          steps, command)
+    return np.array(ups), sat
+
+
+@pytest.mark.parametrize("start, limit, want", [(3.0, 2.0, 2.0), (1.5, 2.0, 1.5)])
+def test_saturation_limits_converge_from_above_and_stay_from_below(plant, start, limit, want):
+    ups, sat = _saturated_run(plant, start, limit)
+    np.testing.assert_allclose([sat.upper[0, 0], -sat.lower[0, 0]], [want, want], atol=1e-9)
+    # the law measures the limit: e <- (1 - K Ts) e at clipped instants, never overshooting
+    assert np.all(ups >= want - 1e-12) and np.all(np.diff(ups) <= 1e-12)
+    moved = np.flatnonzero(np.diff(ups) < -1e-9)
+    if start > limit:
+        e = ups - limit
+        assert moved.size > 10
+        np.testing.assert_allclose(e[moved + 1], (1 - 2.0 * TS) * e[moved], rtol=1e-6)
+    else:
+        assert moved.size == 0
+
+
+def test_saturation_gain_must_keep_the_law_monotone():
+    sat = SaturationHandling(1.0, -1.0, gain=20.0)
+    with pytest.raises(DesignError, match="lower the gain"):
+        sat.bind(TS, D + 1)
+
+
+def test_saturation_limit_returns_the_side():
+    sat = SaturationHandling([2.0], [-1.0])
+    v, side = sat.limit(np.array([[3.0], [-4.0], [0.5]]))
+    np.testing.assert_array_equal(v.ravel(), [2.0, -1.0, 0.5])
+    np.testing.assert_array_equal(side.ravel(), [1.0, -1.0, 0.0])
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: SaturationHandling(1.0, 0.5), "bracket zero"),
+    (lambda: SaturationHandling(-1.0, -2.0), "bracket zero"),
+    (lambda: SaturationHandling(1.0, -1.0, gain=-1.0), "gain must be >= 0"),
+    (lambda: BacklashInverse(-0.1), ">= 0"),
+    (lambda: BacklashInverse(0.1, np.nan), "NaN"),
+])
+def test_bad_compensation_values_say_what_to_change(make, match):
+    with pytest.raises(DesignError, match=match):
+        make()
+
+
+@pytest.mark.parametrize("lam", [0.0, 1.0, -0.5, [0.5, 0.5]])
+def test_bad_forgetting_factor(plant, lam):
+    with pytest.raises(DesignError, match="0 < lambda < 1"):
+        _uio(plant, forgetting=lam)
+
+
+def test_adaptive_blocks_need_the_uio():
+    F, G = [[-2.0]], [[-1.0]]
+    for est in (FixedBreakPoints(0.1, 0.1), Reference15Estimator(TS, 0.1, 0.1, 0.1, 0.1)):
+        with pytest.raises(DesignError, match="UIO"):
+            Controller(F, G, TS, estimator=est, backlash=BacklashInverse(0.1, gain=1.0))
+    with pytest.raises(DesignError, match="2 inputs"):
+        Controller(F, G, TS, estimator=FixedBreakPoints(0.1, 0.1),
+                   saturation=SaturationHandling([1.0, 1.0], [-1.0, -1.0]))
+    # fixed values need no UIO
+    c = Controller(F, G, TS, estimator=FixedBreakPoints(0.1, 0.1), compiled=False,
+                   saturation=SaturationHandling(1.0, -1.0), backlash=BacklashInverse(0.1))
+    u = c.step(np.array([[5.0]]), np.array([[0.0]]))  # v = -5 clipped to -1 + 0.1, then -0.1
+    assert u[0, 0] == pytest.approx(-0.9 - 0.1 - 0.1)
+    assert set(c.state()) >= {"saturation.upper", "backlash.direction_history"}
+
+
+# ------------------------------------------------------------------ every engine, the C
+# Test case I's controller (continuous FSP, UIO) with the compensation blocks: the numpy
+# block objects, the rendered step (numba) and the exported C give the same commands.
+COMBOS = {
+    "saturation": dict(sat=(0.4, -0.3, 1.0)),
+    "backlash": dict(bl=(0.12, 0.2, 0.8)),
+    "both+tracking": dict(sat=(0.5, -0.45, 1.0), bl=(0.1, 0.15, 0.5), forgetting=0.9),
+    "tracking": dict(forgetting=0.8),
+    "fixed, no UIO": dict(sat=(0.4, -0.3, 0.0), bl=(0.1, 0.1, 0.0), fixed=True),
+}
+
+
+def _compensated(compiled, sat=None, bl=None, forgetting=None, fixed=False,
+                 inverse="exact"):
+    from receptance.studies.build import build_controller, build_estimator, controller_period
+    from receptance.studies.cases import load_case
+
+    case = load_case("case1")
+    base = build_controller(case, compiled=compiled)
+    Ts = controller_period(case)
+    if fixed:
+        est = FixedBreakPoints(0.3, 0.25)
+    else:
+        est = build_estimator(case, Ts)
+        if forgetting is not None:
+            est = UIOEstimator(est.Ad, est.Bd, est.d, Ts, 1.0, 1.0, 1.4, 1.4,
+                               Bd_pinv=est.Bd_pinv, forgetting=forgetting)
+    return Controller(
+        base.F, base.G, Ts, predictor=base.predictor, estimator=est, inverse=inverse,
+        compiled=compiled,
+        saturation=None if sat is None else SaturationHandling(sat[0], sat[1], gain=sat[2]),
+        backlash=None if bl is None else BacklashInverse(bl[0], bl[1], gain=bl[2]))
+
+
+def _drive(ctls, steps, seed=3, batch=2):
+    rng = np.random.default_rng(seed)
+    for c in ctls:
+        c.reset(batch)
+    out = []
+    for _ in range(steps):
+        x, xd = 0.8 * rng.normal(size=(batch, 2)), 0.8 * rng.normal(size=(batch, 2))
+        out.append([c.step(x, xd) for c in ctls])
+    return out
+
+
+@pytest.mark.parametrize("combo", list(COMBOS))
+def test_compiled_step_equals_the_numpy_blocks(combo):
+    ctls = [_compensated(c, **COMBOS[combo]) for c in (False, True)]
+    assert [c.engine for c in ctls] == ["numpy", "compiled"]
+    for a, b in _drive(ctls, 1500):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+    sa, sb = ctls[0].state(), ctls[1].state()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_allclose(np.asarray(sb[k], dtype=float),
+                                   np.asarray(sa[k], dtype=float), rtol=1e-12, atol=1e-12,
+                                   err_msg=k)
+    kw = COMBOS[combo]
+    if "sat" in kw and kw["sat"][2] > 0:  # the adaptive limits moved: a real check
+        assert np.any(sa["saturation.upper"] != kw["sat"][0])
+    if "bl" in kw and kw["bl"][2] > 0:
+        assert np.any(sa["backlash.right"] != kw["bl"][0])
+
+
+@pytest.mark.parametrize("combo", ["both+tracking", "fixed, no UIO"])
+def test_state_saved_by_one_engine_continues_in_the_other(combo):
+    a, b = (_compensated(c, **COMBOS[combo]) for c in (True, False))
+    _drive([a], 800)
+    b.reset(2)
+    b.load_state(a.state())
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        x, xd = rng.normal(size=(2, 2)), rng.normal(size=(2, 2))
+        np.testing.assert_allclose(b.step(x, xd), a.step(x, xd), rtol=1e-12, atol=1e-12)
+
+
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+
+
+@needs_cc
+@pytest.mark.parametrize("combo", ["saturation", "backlash", "both+tracking", "fixed, no UIO"])
+def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
+    from receptance.control.export import CController, compile_c, export, load_export
+
+    ctl = _compensated(True, **COMBOS[combo])
+    ctl.reset(1)
+    h, src = export(ctl, tmp_path, "c")[:2]
+    c = CController(h, compile_c(src))
+    (js,) = export(ctl, tmp_path, "json")
+    back = load_export(js)
+    ctl.reset(1)
+    rng = np.random.default_rng(11)
+    moved = 0.0
+    for _ in range(700):
+        x, xd = 0.8 * rng.normal(size=2), 0.8 * rng.normal(size=2)
+        u = ctl.step(x[None], xd[None])[0]
+        np.testing.assert_array_equal(c.step(x, xd), u)
+        np.testing.assert_array_equal(back.step(x[None], xd[None])[0], u)
+        moved = max(moved, float(np.max(np.abs(u))))
+    assert moved > 0.1
+    d = json.loads(js.read_text())
+    kw = COMBOS[combo]
+    if "sat" in kw:
+        assert d["saturation"]["upper"] == [kw["sat"][0]]
+    if "bl" in kw:
+        assert d["backlash"]["left"] == [kw["bl"][1]]
