@@ -169,6 +169,8 @@ class TruePlant:
         seeded jitter, table; newest-wins or FIFO packets: :mod:`receptance.simulation.delay`,
         issue 15). ``None``: the constant delay.
 
+    Notes
+    -----
     The command passes, per input, dead zone -> saturation -> backlash -> delay line
     (reference maps in :mod:`receptance.control.nonlinear.actuators`).
     """

@@ -9,6 +9,7 @@ runs it (optionally many scenarios at once) and returns a
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,10 @@ BATCH_KEYS = (
     "simulation.noise.seed",
     "simulation.x0",
     "simulation.xdot0",
+    "plant.delay_variation.amplitude",
+    "plant.delay_variation.frequency",
+    "plant.delay_variation.seed",
+    "simulation.input_disturbance.frequency",
 )
 
 
@@ -108,7 +113,7 @@ def build_estimator(case: Case, Ts: float, *, initial: dict[str, Any] | None = N
     if kind == "uio":
         return UIOEstimator.from_system(
             case.controller_model, realised_delay(case, Ts), Ts, c.gain_right, c.gain_left,
-            r0, l0
+            r0, l0, forgetting=c.forgetting
         )
     if kind == "reference15":
         return Reference15Estimator(Ts, c.gain_right, c.gain_left, r0, l0)
@@ -158,6 +163,8 @@ def build_controller(
         beta=c.beta,
         excitation=excitation,
         compiled=compiled,
+        saturation=None if c.saturation is None else c.saturation.block(),
+        backlash=None if c.backlash is None else c.backlash.block(),
     )
 
 
@@ -182,7 +189,31 @@ def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlan
         "alpha_K": o.get("simulation.model_error.alpha_K", me.alpha_K),
         "alpha_tau": o.get("simulation.model_error.alpha_tau", me.alpha_tau),
     }
-    return TruePlant(case.system, case.delay, right, left, **alphas)
+    return TruePlant(case.system, case.delay, right, left, **alphas,
+                     delay_variation=_delay_variation(case, o))
+
+
+def _delay_variation(case: Case, o: dict[str, Any]) -> Any:
+    """``plant.delay_variation`` with its per-scenario overrides (``None`` without it)."""
+    dv = case.plant.delay_variation
+    if dv is None:
+        return None
+    per = {k: o[f"plant.delay_variation.{k}"] for k in ("amplitude", "frequency", "seed")
+           if f"plant.delay_variation.{k}" in o}
+    if "seed" in per:
+        per["seed"] = np.asarray(per["seed"]).astype(np.int64)
+    return dataclasses.replace(dv.variation(), **per)
+
+
+def _input_disturbance(case: Case, o: dict[str, Any], batch: int) -> Any:
+    """``t -> B w(t)`` of ``simulation.input_disturbance`` (``None`` without it)."""
+    dist = case.simulation.input_disturbance
+    if dist is None:
+        return None
+    w = dist.disturbance()
+    if "simulation.input_disturbance.frequency" in o:
+        w = dataclasses.replace(w, frequency=o["simulation.input_disturbance.frequency"])
+    return w.force(case.system.B, batch)
 
 
 def _overrides(case: Case, batch_overrides: dict[str, Any] | None) -> tuple[dict, int]:
@@ -274,6 +305,7 @@ def simulate_case(
         xdot0=xdot0,
         batch=batch,
         noise=noise,
+        input_disturbance=_input_disturbance(case, o, batch),
         record_every=record_every,
         method=method,  # type: ignore[arg-type]
         progress=progress,

@@ -23,7 +23,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from receptance.errors import CaseFileError, ReceptanceError
+from receptance.control.adaptive import BacklashInverse, SaturationHandling
+from receptance.errors import CaseFileError, ReceptanceError, SimulationError
+from receptance.simulation.delay import DelayVariation
+from receptance.simulation.disturbance import InputDisturbance
 from receptance.studies.cases.schema import SCHEMA, children, plain, validate_raw
 
 if TYPE_CHECKING:
@@ -57,6 +60,80 @@ class DeadZoneSpec:
 
     right: np.ndarray
     left: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class DelayVariationSpec:
+    """``[plant.delay_variation]``: a true delay that varies in time (issue 15).
+
+    Attributes
+    ----------
+    kind : {"constant", "step", "ramp", "sine", "jitter", "table"}
+    amplitude, time, duration, frequency, phase : float
+        [s], [s], [s], [Hz], [rad] (:class:`receptance.simulation.delay.DelayVariation`).
+    seed : int
+        Jitter draws.
+    times, delays : ndarray or None
+        The table: strictly increasing times [s], delays >= 0 [s].
+    order : {"newest", "fifo"}
+        Out-of-order packets: newest-wins or first-in-first-out.
+    """
+
+    kind: str
+    amplitude: float
+    time: float
+    duration: float
+    frequency: float
+    phase: float
+    seed: int
+    times: np.ndarray | None
+    delays: np.ndarray | None
+    order: str
+
+    def variation(self) -> DelayVariation:
+        """The plant side's :class:`~receptance.simulation.delay.DelayVariation`."""
+        table = None if self.kind != "table" else (
+            () if self.times is None or self.delays is None else (self.times, self.delays))
+        return DelayVariation(self.kind, amplitude=self.amplitude, time=self.time,
+                              duration=self.duration, frequency=self.frequency,
+                              phase=self.phase, seed=self.seed, table=table, order=self.order)
+
+
+@dataclass(frozen=True, eq=False)
+class InputDisturbanceSpec:
+    """``[simulation.input_disturbance]``: a force through the actuator's channel (issue 15).
+
+    Attributes
+    ----------
+    kind : {"step", "sine", "noise", "table"}
+    amplitude : ndarray or None
+        One per input (None: 1).
+    time, frequency, phase, power, sample_time : float
+        (:class:`receptance.simulation.disturbance.InputDisturbance`).
+    seed : int
+    times : ndarray or None
+    values : ndarray or None
+        Table rows, one per time, one column per input.
+    """
+
+    kind: str
+    amplitude: np.ndarray | None
+    time: float
+    frequency: float
+    phase: float
+    power: float
+    sample_time: float
+    seed: int
+    times: np.ndarray | None
+    values: np.ndarray | None
+
+    def disturbance(self) -> InputDisturbance:
+        """The plant side's :class:`~receptance.simulation.disturbance.InputDisturbance`."""
+        return InputDisturbance(self.kind, amplitude=1.0 if self.amplitude is None
+                                else self.amplitude, time=self.time, frequency=self.frequency,
+                                phase=self.phase, power=self.power,
+                                sample_time=self.sample_time, seed=self.seed,
+                                times=self.times, values=self.values)
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +174,7 @@ class PlantSpec:
     frf_n_modes: int | None
     frf_symmetric: bool
     dead_zone: DeadZoneSpec | None
+    delay_variation: DelayVariationSpec | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,6 +257,50 @@ class ExcitationSpec:
 
 
 @dataclass(frozen=True, eq=False)
+class SaturationHandlingSpec:
+    """``[compensation.saturation]``: ``v`` clipped to the actuator's range (issue 14).
+
+    Attributes
+    ----------
+    upper, lower : ndarray
+        Signed limits ``lower < 0 < upper``, one per input (initial estimates when adapting).
+    gain : ndarray or None
+        Adaptation gain [1/s] per input from the UIO's ``omega`` (None: 0, fixed limits).
+    """
+
+    upper: np.ndarray
+    lower: np.ndarray
+    gain: np.ndarray | None
+
+    def block(self) -> SaturationHandling:
+        """The controller's :class:`~receptance.control.adaptive.SaturationHandling`."""
+        return SaturationHandling(self.upper, self.lower,
+                                  gain=0.0 if self.gain is None else self.gain)
+
+
+@dataclass(frozen=True, eq=False)
+class BacklashInverseSpec:
+    """``[compensation.backlash]``: the backlash inverse (issue 14).
+
+    Attributes
+    ----------
+    right, left : ndarray
+        Widths ``>= 0`` per input (``left`` absent: ``right``); initial estimates when adapting.
+    gain : ndarray or None
+        Adaptation gain [1/s] per input from the UIO's ``omega`` (None: 0, fixed widths).
+    """
+
+    right: np.ndarray
+    left: np.ndarray | None
+    gain: np.ndarray | None
+
+    def block(self) -> BacklashInverse:
+        """The controller's :class:`~receptance.control.adaptive.BacklashInverse`."""
+        return BacklashInverse(self.right, self.left,
+                               gain=0.0 if self.gain is None else self.gain)
+
+
+@dataclass(frozen=True, eq=False)
 class CompensationSpec:
     """``[compensation]``: dead-zone compensation.
 
@@ -193,8 +315,16 @@ class CompensationSpec:
         Adaptation gains ``K_r``, ``K_l``, one per input.
     initial_right, initial_left : ndarray or None
         Initial estimates (magnitudes), one per input.
+    forgetting : float or None
+        UIO only: the tracking law's forgetting factor ``0 < lambda < 1`` (a drifting dead
+        zone; replaces ``gain_right``/``gain_left`` by ``(1 - lambda) / Ts``); None: the
+        dissertation's law.
     excitation : ExcitationSpec or None
         Persistent excitation, or None.
+    saturation : SaturationHandlingSpec or None
+        The saturation handling (anti-windup for the FSP), or None.
+    backlash : BacklashInverseSpec or None
+        The backlash inverse, or None.
     """
 
     kind: str
@@ -205,6 +335,9 @@ class CompensationSpec:
     initial_right: np.ndarray | None
     initial_left: np.ndarray | None
     excitation: ExcitationSpec | None
+    forgetting: float | None = None
+    saturation: SaturationHandlingSpec | None = None
+    backlash: BacklashInverseSpec | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,6 +398,7 @@ class SimulationSpec:
     xdot0: np.ndarray | None
     noise: SensorNoiseSpec | None
     model_error: ModelErrorSpec
+    input_disturbance: InputDisturbanceSpec | None = None
 
 
 #: Table path -> the spec class that holds it (its fields: the table's keys, then its
@@ -276,9 +410,13 @@ SPECS: dict[str, type] = {
     "predictor": PredictorSpec,
     "compensation": CompensationSpec,
     "compensation.excitation": ExcitationSpec,
+    "compensation.saturation": SaturationHandlingSpec,
+    "compensation.backlash": BacklashInverseSpec,
     "simulation": SimulationSpec,
     "simulation.noise": SensorNoiseSpec,
     "simulation.model_error": ModelErrorSpec,
+    "plant.delay_variation": DelayVariationSpec,
+    "simulation.input_disturbance": InputDisturbanceSpec,
 }
 
 
@@ -644,12 +782,14 @@ def _check_consistency(case: Case) -> None:
         )
     for key in ("gain_right", "gain_left", "initial_right", "initial_left"):
         _need_len(f"compensation.{key}", getattr(c, key), m, "input")
+    _check_compensation_blocks(c, m)
     s = case.simulation
     _need_len("simulation.x0", s.x0, n, "degree of freedom")
     _need_len("simulation.xdot0", s.xdot0, n, "degree of freedom")
     for key, value in (("t_final", s.t_final), ("step", s.step)):
         if value <= 0:
             raise CaseFileError(f"key 'simulation.{key}': must be > 0, got {value}")
+    _check_delay_and_disturbance(case, m)
     ratio = float(s.t_final) / float(s.step)
     whole = round(ratio)
     if whole < 1 or abs(ratio - whole) > 1e-9 * max(1.0, ratio):
@@ -673,3 +813,58 @@ def spec_fields(path: str) -> list[str]:
     list of str
     """
     return [f.name for f in fields(SPECS[path])]
+
+
+def _check_compensation_blocks(c: CompensationSpec, m: int) -> None:
+    """``compensation.forgetting``, ``[compensation.saturation]``, ``[compensation.backlash]``."""
+    if c.forgetting is not None:
+        if c.kind != "uio":
+            raise CaseFileError(f"key 'compensation.forgetting': the tracking law is the UIO's "
+                                f"(compensation.kind = 'uio'), got kind '{c.kind}'")
+        if not 0.0 < c.forgetting < 1.0:
+            raise CaseFileError(f"key 'compensation.forgetting': must be 0 < lambda < 1, got "
+                                f"{c.forgetting:g}")
+    for name, spec, keys in (("saturation", c.saturation, ("upper", "lower", "gain")),
+                             ("backlash", c.backlash, ("right", "left", "gain"))):
+        if spec is None:
+            continue
+        for key in keys:
+            _need_len(f"compensation.{name}.{key}", getattr(spec, key), m, "input")
+        try:
+            block = spec.block()
+        except ReceptanceError as exc:
+            raise CaseFileError(f"[compensation.{name}]: {exc}") from None
+        if block.adaptive and c.kind != "uio":
+            raise CaseFileError(
+                f"key 'compensation.{name}.gain': the {name} adapts from the UIO's omega "
+                f"(compensation.kind = 'uio'), got kind '{c.kind}'; give gain = [0] or none"
+            )
+        if name == "saturation" and c.Ts is not None and block.adaptive:
+            try:
+                block.bind(c.Ts, 1)
+            except ReceptanceError as exc:
+                raise CaseFileError(f"key 'compensation.saturation.gain': {exc}") from None
+
+
+def _check_delay_and_disturbance(case: Case, m: int) -> None:
+    """``plant.delay_variation`` and ``simulation.input_disturbance`` as the plant takes them."""
+    s = case.simulation
+    dv = case.plant.delay_variation
+    if dv is not None:
+        try:
+            var = dv.variation()
+            t = np.arange(0.0, s.t_final + 1e-9, s.step)
+            scale = np.array([1.0 + s.model_error.alpha_tau])
+            var.delays(t, case.delay * scale, scale)
+        except SimulationError as exc:
+            raise CaseFileError(f"[plant.delay_variation]: {exc}") from None
+    dist = s.input_disturbance
+    if dist is not None:
+        _need_len("simulation.input_disturbance.amplitude", dist.amplitude, m, "input")
+        if dist.values is not None and dist.values.shape[1] not in (1, m):
+            raise CaseFileError(f"key 'simulation.input_disturbance.values': rows of 1 or "
+                                f"{m} values (one per input), got {dist.values.shape[1]}")
+        try:
+            dist.disturbance()
+        except SimulationError as exc:
+            raise CaseFileError(f"[simulation.input_disturbance]: {exc}") from None

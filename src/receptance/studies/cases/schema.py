@@ -54,6 +54,18 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "right": ("vector", _REQ, None),
         "left": ("vector", _REQ, None),
     },
+    "plant.delay_variation": {
+        "kind": (("enum", ("constant", "step", "ramp", "sine", "jitter", "table")), _REQ, None),
+        "amplitude": ("float", _OPT, 0.0),
+        "time": ("float", _OPT, 0.0),
+        "duration": ("float", _OPT, 0.0),
+        "frequency": ("float", _OPT, 0.0),
+        "phase": ("float", _OPT, 0.0),
+        "seed": ("int", _OPT, 0),
+        "times": ("vector", _OPT, None),
+        "delays": ("vector", _OPT, None),
+        "order": (("enum", ("newest", "fifo")), _OPT, "newest"),
+    },
     "design": {
         "method": (("enum", ("partial", "full", "given")), _OPT, "partial"),
         "move": ("complex_list", _OPT, None),
@@ -82,6 +94,17 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "gain_left": ("vector", _OPT, None),
         "initial_right": ("vector", _OPT, None),
         "initial_left": ("vector", _OPT, None),
+        "forgetting": ("float", _OPT, None),
+    },
+    "compensation.saturation": {
+        "upper": ("vector", _REQ, None),
+        "lower": ("vector", _REQ, None),
+        "gain": ("vector", _OPT, None),
+    },
+    "compensation.backlash": {
+        "right": ("vector", _REQ, None),
+        "left": ("vector", _OPT, None),
+        "gain": ("vector", _OPT, None),
     },
     "compensation.excitation": {
         "amplitude": ("float", _REQ, None),
@@ -99,6 +122,18 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "sample_time": ("float", _REQ, None),
         "seed": ("int", _OPT, 0),
     },
+    "simulation.input_disturbance": {
+        "kind": (("enum", ("step", "sine", "noise", "table")), _REQ, None),
+        "amplitude": ("vector", _OPT, None),
+        "time": ("float", _OPT, 0.0),
+        "frequency": ("float", _OPT, 0.0),
+        "phase": ("float", _OPT, 0.0),
+        "power": ("float", _OPT, 0.0),
+        "sample_time": ("float", _OPT, 0.01),
+        "seed": ("int", _OPT, 0),
+        "times": ("vector", _OPT, None),
+        "values": ("matrix", _OPT, None),
+    },
     "simulation.model_error": {
         "alpha_M": ("float", _OPT, 0.0),
         "alpha_C": ("float", _OPT, 0.0),
@@ -112,7 +147,9 @@ SUBTABLES = tuple(k for k in SCHEMA if k)
 
 #: Tables that are absent (``None`` in the typed case) unless given; every other table
 #: has its defaults when absent.
-OPTIONAL_TABLES = ("plant.dead_zone", "compensation.excitation", "simulation.noise")
+OPTIONAL_TABLES = ("plant.dead_zone", "compensation.excitation", "simulation.noise",
+                   "plant.delay_variation", "simulation.input_disturbance",
+                   "compensation.saturation", "compensation.backlash")
 
 
 def kind_name(kind: Any) -> str:
