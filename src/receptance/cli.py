@@ -238,6 +238,82 @@ def analyze(
 
 
 @app.command()
+def bode(
+    case: CaseArg,
+    out: Annotated[str, typer.Option(help="Folder for the figures.")] = "bode",
+    json_: JsonOption = False,
+    loop: Annotated[list[str] | None, typer.Option(
+        "--loop", help="delay-free | delayed | predictor (repeatable; default: all the case has)."
+    )] = None,
+    figure: Annotated[list[str] | None, typer.Option(
+        "--figure", help="receptance | open_loop | sensitivity | filter (repeatable; default all)."
+    )] = None,
+    wmin: Annotated[float | None, typer.Option(help="Lowest frequency [rad/s].")] = None,
+    wmax: Annotated[float | None, typer.Option(help="Highest frequency [rad/s].")] = None,
+    points: Annotated[int, typer.Option(help="Log-spaced frequencies.")] = 1200,
+    svg: Annotated[bool, typer.Option(help="Also write each figure as SVG.")] = False,
+    set_: SetOption = None,
+) -> None:
+    """Bode diagrams: receptance H(jw), open loop L with and without delay and predictor,
+    S and T, the predictor's filter; gain, phase and delay margins."""
+    from pathlib import Path
+
+    from receptance.studies.cases import load_case
+    from receptance.studies.frequency import case_frequency
+
+    loaded = _guard(lambda: load_case(case, set_ or []))
+    if points < 10:
+        _fail(f"--points must be at least 10, got {points}")
+    view = _guard(lambda: case_frequency(loaded, loops=loop or None, lo=wmin, hi=wmax,
+                                         points=points))
+    from receptance.plots import bode as pb
+    from receptance.plots.study import save_figure
+    from receptance.plots.style import DPI
+
+    kinds = list(figure or pb.FREQUENCY_FIGURES)
+    unknown = [k for k in kinds if k not in pb.FREQUENCY_FIGURES]
+    if unknown:
+        _fail(f"unknown --figure {unknown[0]!r}; choose from {', '.join(pb.FREQUENCY_FIGURES)}")
+    folder = Path(out)
+    written: list[str] = []
+    for kind in kinds:
+        fig = pb.plot_case_frequency(view, kind)
+        if fig is None:
+            continue
+        stem = folder / f"{loaded.name}_bode_{kind}"
+        paths = save_figure(fig, stem, formats=("png", "svg") if svg else ("png",), dpi=DPI)
+        written += [str(p) for p in paths]
+    data = {**view.to_dict(), "files": written}
+    if json_:
+        _echo_json(data)
+        return
+    con = Console()
+    w = data["omega_range_rad_s"]
+    con.print(f"[bold]{loaded.name}[/bold]: {w[0]:.4g} to {w[1]:.4g} rad/s"
+              + (f", sampled at Ts = {view.Ts:g} s" if view.Ts else ""))
+    table = Table(title="margins of the loop at the plant input")
+    for col in ("loop", "input", "closed loop", "GM [dB]", "PM [deg]", "DM [s]",
+                "w_gc [rad/s]", "min |1+L|"):
+        table.add_column(col.replace("[", r"\["), no_wrap=col == "loop")  # units, not markup
+    for name, lv in view.loops.items():
+        for i, m in enumerate(lv.margins):
+            if lv.stable is False:  # the margins of an unstable loop measure nothing
+                cells = ["-"] * 4 + [f"{m.stability_margin:.3g}"]
+            else:
+                cells = [f"{m.gain_margin_db:.3g}", f"{m.phase_margin:.4g}",
+                         f"{m.delay_margin:.4g}", f"{m.gain_crossover:.4g}",
+                         f"{m.stability_margin:.3g}"]
+            table.add_row(name, str(i + 1), "stable" if lv.stable else "UNSTABLE", *cells)
+    con.print(table)
+    for note in view.notes:
+        con.print(note, markup=False)
+    if any(lv.stable is False for lv in view.loops.values()):
+        con.print("-: an unstable closed loop has no margins (--json has the crossings)")
+    for p in written:
+        typer.echo(f"wrote {p}")  # whole, not wrapped at the console width
+
+
+@app.command()
 def sweep(
     case: CaseArg,
     grid: Annotated[
@@ -333,11 +409,54 @@ def sweep(
         con.print(f"wrote {p}")
 
 
+def _frf_band(text: str | None) -> tuple[float, float] | None:
+    """``FMIN:FMAX`` [Hz] of ``receptance frf --band``."""
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        lo, hi = (float(x) for x in parts)
+    except ValueError:
+        _fail(f"--band must be FMIN:FMAX in Hz (e.g. 10:990), got {text!r}")
+    if not (0 <= lo < hi < float("inf")):
+        _fail(f"--band must be FMIN:FMAX with 0 <= FMIN < FMAX, got {text!r}")
+    return lo, hi
+
+
+def _frf_matrix(text: str | None) -> np.ndarray | None:
+    """``--B "1,0;0,1"``: rows separated by ``;``, entries by ``,``."""
+    if text is None:
+        return None
+    try:
+        rows = [[float(x) for x in r.split(",")] for r in text.split(";")]
+        return np.array(rows, dtype=float)
+    except ValueError:
+        _fail(f"--B must be rows of numbers, entries split by ',' and rows by ';', got {text!r}")
+
+
 @app.command()
 def frf(
     path: Annotated[str, typer.Argument(help="Measured FRFs: .csv or .uff/.unv (dataset 58).")],
     n_modes: Annotated[
-        int | None, typer.Option("--n-modes", help="Modes to keep (default: automatic).")
+        int | None,
+        typer.Option("--n-modes", min=1, help="Modes to keep (default: automatic)."),
+    ] = None,
+    band: Annotated[
+        str | None,
+        typer.Option("--band", help="FMIN:FMAX [Hz] of the lines used (default: all but 2 "
+                     "at each edge)."),
+    ] = None,
+    weighting: Annotated[
+        str, typer.Option("--weighting", help="pLSCF weight: channel (default), none, relative.")
+    ] = "channel",
+    max_order: Annotated[
+        int | None,
+        typer.Option("--max-order", min=2, help="Highest pLSCF order (default: from the peaks)."),
+    ] = None,
+    B: Annotated[
+        str | None,
+        typer.Option("--B", help="Input matrix, rows split by ';' (e.g. '1;0;0'): inputs that "
+                     "are not point forces at measured DoFs."),
     ] = None,
     plot: Annotated[
         str | None,
@@ -348,7 +467,12 @@ def frf(
     """Identify a modal model from measured FRFs (pLSCF) and report its poles and fit."""
     from receptance.models.frf.identify import identify, read_frf
 
-    fit = _guard(lambda: identify(_guard(lambda: read_frf(path)), n_modes=n_modes))
+    f_band = _frf_band(band)
+    Bm = _frf_matrix(B)
+    kw = {} if Bm is None else {"B": Bm}
+    data = _guard(lambda: read_frf(path, **kw))
+    fit = _guard(lambda: identify(data, n_modes=n_modes, band=f_band, weighting=weighting,
+                                  max_order=max_order))
     model = fit.model
     written = []
     if plot:
@@ -365,14 +489,28 @@ def frf(
             fig.savefig(target, dpi=110)
             plt.close(fig)
             written.append(target)
+    choices = fit.choices
     if json_:
         poles = np.asarray(model.poles)
         _echo_json(
             {
                 "poles": [[float(p.real), float(p.imag)] for p in poles],
+                "freq_hz": [float(abs(p) / (2 * np.pi)) for p in poles],
+                "damping_ratio": [float(-p.real / abs(p)) for p in poles],
                 "n": model.n,
                 "m": model.m,
+                "B": np.asarray(model.B).tolist(),
                 "fit_error": [float(e) for e in np.ravel(fit.fit_error)],
+                "choices": {
+                    k: v for k, v in choices.items() if k != "rejected"
+                } | {
+                    "rejected": [
+                        {"pole": [r["pole"].real, r["pole"].imag],
+                         "significance": r["significance"], "why": r["why"]}
+                        for r in choices.get("rejected", [])
+                    ]
+                },
+                "written": [str(t) for t in written],
             }
         )
         return
@@ -382,6 +520,14 @@ def frf(
         typer.echo(
             f"  {wn / (2 * np.pi):10.5f} Hz  zeta = {-lam.real / wn:.5f}  "
             f"lambda = {_fmt_c(lam)}"
+        )
+    if choices:
+        typer.echo(
+            f"band {choices['band_hz'][0]:.6g}..{choices['band_hz'][1]:.6g} Hz "
+            f"({choices['lines']} lines, {choices['band_source']}); max order "
+            f"{choices['max_order']} ({choices['max_order_source']}); weighting "
+            f"{choices['weighting']}; {choices['candidates']} candidate(s), "
+            f"{len(choices['rejected'])} rejected"
         )
     typer.echo(f"worst channel fit error {100 * float(np.max(fit.fit_error)):.3g} %")
     for target in written:

@@ -165,7 +165,7 @@ def _good_csv() -> list[str]:
         (lambda L: [L[0], "freq,H1_1,H3_1"] + L[2:], "missing channel.*H2_1"),
         (lambda L: L[:3] + ["0.5,1e-3,1e-3"] + L[4:], "strictly increasing"),
         (lambda L: L[:3] + ["2.0,nan,1e-3"] + L[4:], "NaN"),
-        (lambda L: L[:2] + ["0.0,1e-3,1e-3"] + L[3:], "> 0"),
+        (lambda L: L[:2] + ["-1.0,1e-3,1e-3"] + L[3:], "> 0"),
         (lambda L: ["# freq_unit: kHz"] + L, "Hz"),
         (lambda L: ["# quantity: dynamic stiffness"] + L[1:], "receptance"),
         (lambda L: [L[0], "freq,H1_1,X2"] + L[2:], "not a channel"),

@@ -70,7 +70,7 @@ def test_case3_poles_within_half_percent_at_one_percent_noise(fit3):
     np.testing.assert_allclose(true, [-1.1964 + 7.3250j, -1.0381 + 38.2119j], atol=1e-3)
     found = fit3.model.poles
     assert found.size == 2  # chosen by the automatic rule, no n_modes given
-    # 0.05 %: twice the worst of docs/frf.md's 1 %-noise study (0.0268 %); here 0.0097 %
+    # 0.05 %: twice the worst of docs/frf.md's 1 %-noise study (0.0268 %); here 0.0100 %
     assert np.all(match_poles(found, true) < 5e-4)
     # the damping (real part), the hard part, is also good
     np.testing.assert_allclose(np.sort(found.real), np.sort(true.real), rtol=0.02)
@@ -86,9 +86,17 @@ def test_chain_poles_within_half_percent_at_one_percent_noise(fit_chain):
 
 @pytest.mark.parametrize("seed", [10, 11, 12])
 def test_automatic_mode_count_is_robust_to_the_noise_realisation(seed):
-    sd = stabilisation_diagram(*_arrays(synthetic_frf(chain(), *CHAIN_BAND, noise=0.02, seed=seed)))
-    assert sd.modes.size == 5
-    assert all(o.size >= 3 for o in sd.mode_orders)
+    # the diagram proposes candidates (here 5 true ones and 1-3 noise tracks); identify
+    # keeps those that carry a share of the data at their resonance, with a wide margin
+    data = synthetic_frf(chain(), *CHAIN_BAND, noise=0.02, seed=seed)
+    sd = stabilisation_diagram(*_arrays(data), weighting="channel")
+    assert np.all(match_poles(sd.modes, upper_poles(chain())) < 2e-3)
+    fit = identify(data)
+    assert fit.model.poles.size == 5
+    assert np.all(match_poles(fit.model.poles, upper_poles(chain())) < 2e-4)
+    assert min(fit.choices["significance"]) > 0.5
+    assert all(r["significance"] < 0.05 for r in fit.choices["rejected"])
+    assert fit.choices["candidates"] == 5 + len(fit.choices["rejected"])
 
 
 def _arrays(data):
@@ -258,14 +266,14 @@ def _check_design(true: SecondOrderSystem, model, move_true, targets, assigned_t
 def test_partial_assignment_from_measured_case3(fit3):
     # the design of case3.toml: move the 38.2 rad/s pair to -10 +- 20j
     true = case3()
-    # twice the worst of docs/frf.md's 1 %-noise study (0.14 %, 0.91 %); here 0.10 %, 0.73 %
+    # twice the worst of docs/frf.md's 1 %-noise study (0.135 %, 0.867 %); here 0.100 %, 0.71 %
     _check_design(true, fit3.model, [upper_poles(true)[1]], [-10 + 20j], 3e-3, 0.02)
 
 
 def test_partial_assignment_from_measured_chain(fit_chain):
     true = chain()
     lam = upper_poles(true)
-    # about twice the worst of the 1 %-noise study (0.0425 %, 0.0176 %); here 0.016 %, 0.008 %
+    # about twice the worst of the 1 %-noise study (0.0418 %, 0.0165 %); here 0.016 %, 0.008 %
     _check_design(true, fit_chain.model, [lam[0], lam[1]], [-0.6 + 2.8j, -0.8 + 8.0j],
                   1e-3, 5e-4)
 
@@ -276,10 +284,10 @@ def test_documented_realisation_gives_the_documented_errors():
     true = case3()
     fit = identify(synthetic_frf(true, *CASE3_BAND, noise=0.01, seed=2022))
     lam = upper_poles(true)
-    assert match_poles(fit.model.poles, lam) == pytest.approx([6.3e-5, 2.6e-5], rel=0.01)
+    assert match_poles(fit.model.poles, lam) == pytest.approx([6.09e-5, 2.72e-5], rel=0.01)
     closed = _check_design(true, fit.model, [lam[1]], [-10 + 20j], 3e-3, 0.02)
-    assert match_poles(closed, [-10 + 20j])[0] == pytest.approx(6.4e-4, rel=0.01)
-    assert match_poles(closed, lam[:1])[0] == pytest.approx(2.316e-3, rel=0.01)
+    assert match_poles(closed, [-10 + 20j])[0] == pytest.approx(5.39e-4, rel=0.01)
+    assert match_poles(closed, lam[:1])[0] == pytest.approx(1.804e-3, rel=0.01)
 
 
 # ------------------------------------------------------------- noise study and figures
@@ -304,7 +312,7 @@ def test_noise_study_errors_grow_with_noise(study):
     med = np.median(study.pole_error, axis=1)
     assert med[0] < med[1] < med[2]
     assert np.median(study.assigned_error[2]) > np.median(study.assigned_error[0])
-    # noise 0.1 % and 1 %: the design tolerances above (worst here 0.12 %, 0.61 %)
+    # noise 0.1 % and 1 %: the design tolerances above (worst here 0.12 %, 0.53 %)
     assert np.all(study.assigned_error[:2] < 3e-3) and np.all(study.spillover_error[:2] < 0.02)
     rows = study.rows()
     assert [r["noise"] for r in rows] == [0.001, 0.01, 0.05]

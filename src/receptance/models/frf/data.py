@@ -209,6 +209,12 @@ class FRFData:
             be square (``m == n``, the full receptance) and ``B = I``.
         source : str
             Label kept with the data.
+
+        Notes
+        -----
+        A first line at exactly 0 Hz (the DC line of an FFT analyser) is dropped: a
+        mobility or accelerance cannot be turned into a receptance there, and it holds
+        nothing about the modes. Any other frequency must be > 0.
         """
         unit = _freq_unit(freq_unit)
         q = _quantity(quantity)
@@ -223,6 +229,10 @@ class FRFData:
             raise DataError(
                 f"freq must be (N,) and values (N, n, m); got {f.shape} and {vals.shape}"
             )
+        if f.size > 2 and f[0] == 0.0:
+            # the 0 Hz line of an FFT analyser: no receptance there from mobility or
+            # accelerance (0 / 0), and no information on the modes; dropped
+            f, vals = f[1:], vals[1:]
         _check_frequencies(f, f"frequency [{unit}]")
         omega = f * FREQ_UNITS[unit]
         Bm = _input_matrix(vals.shape[1], vals.shape[2], input_dofs, B)
@@ -279,7 +289,7 @@ def _check_frequencies(f: np.ndarray, what: str) -> None:
     if f[0] <= 0:
         raise DataError(
             f"{what}: frequencies must be > 0 (got {f[0]:.6g} on the first line); "
-            "drop the 0 Hz line, where mobility and accelerance cannot be converted"
+            "only a single 0 Hz line at the start is dropped automatically"
         )
     steps = np.diff(f)
     if np.any(steps <= 0):
@@ -374,6 +384,12 @@ def read_frf_csv(
     * two columns ``H<i>_<j>.re`` and ``H<i>_<j>.im``, or
     * two columns ``H<i>_<j>.mag`` and ``H<i>_<j>.phase`` (phase in degrees unless
       ``phase_unit: rad``).
+
+    Test layouts: a roving accelerometer (one reference ``j``, responses ``H<i>_<j>``
+    at every DoF) is read as it is; a roving hammer (one response ``i``, references
+    ``H<i>_<j>`` at every DoF) is read, by reciprocity ``H_ij = H_ji`` (symmetric
+    ``M``, ``C``, ``K``), as the column of a point force at DoF ``i``. Either way the
+    driving point ``H<i>_<i>`` must be among the channels.
 
     Parameters
     ----------
@@ -484,6 +500,11 @@ def read_frf_csv(
 
     responses = sorted({i for i, _ in channels})
     inputs = sorted({j for _, j in channels})
+    if B is None and len(responses) == 1 and len(inputs) > 1:
+        # roving hammer: one response, a force at every DoF; by reciprocity
+        # (H_ij = H_ji) the row is the column of the response DoF
+        channels = {(j, i): parts for (i, j), parts in channels.items()}
+        responses, inputs = inputs, responses
     n = max(responses)
     if B is None:
         input_dofs: list[int] | None = inputs
@@ -625,7 +646,10 @@ def read_frf_uff(
     channel. Responses ``(rsp_node, rsp_dir)`` are numbered as DoFs ``1..n`` in
     sorted ``(node, |dir|)`` order; a negative direction flips the sign. A reference
     ``(ref_node, ref_dir)`` must be one of these DoFs (a point force there) unless
-    ``B`` is given, in which case references are the inputs in sorted order.
+    ``B`` is given, in which case references are the inputs in sorted order. A
+    roving-hammer file (one response, several references) is read by reciprocity
+    ``H_ij = H_ji`` as a point force at the response DoF, responses at the references
+    (which must include the response DoF: the driving point).
     The abscissa is frequency in Hz (UFF convention; a units label containing
     ``rad`` means rad/s). The kind of FRF comes from the ordinate data type
     (8 displacement, 11 velocity, 12 acceleration, over 13 force).
@@ -737,6 +761,10 @@ def read_frf_uff(
             raise DataError(
                 f"{name}: channels have different frequency lines; resample them onto one grid"
             )
+    if B is None and len({e[0] for e in entries}) == 1 and len({e[2] for e in entries}) > 1:
+        # roving hammer: one response, references at every DoF; by reciprocity
+        # (H_ij = H_ji) the row is the column of a point force at the response DoF
+        entries = [(e[2], e[3], e[0], e[1], e[4], e[5]) for e in entries]
     dofs = sorted({e[0] for e in entries})
     if B is None:
         refs = sorted({e[2] for e in entries})

@@ -12,24 +12,33 @@ matrix-fraction ``N_o(w) D(w)^-1`` with a common denominator
 ``W_o(w) [N_o(w) - H_o(w) D(w)]`` is minimised in least squares with real
 coefficients; ``beta_o`` is eliminated through the reduced normal equations, and
 ``alpha_p = I`` fixes the scale. The poles are ``lambda = ln(z) / dt`` for the
-eigenvalues ``z`` of the block companion matrix of ``D``. The weight ``W_o(w)`` is
-``1 / ||H_o(w)||`` (relative noise) or 1. The normal matrices of every order
-``p <= p_max`` are leading blocks of those of ``p_max``, so a stabilisation diagram
-costs one assembly.
+eigenvalues ``z`` of the block companion matrix of ``D``. The weight ``W_o`` is
+``1 / rms_w ||H_o(w)||`` per response row (``"channel"``: every response counts the
+same, whatever its units or level), 1 (``"none"``), or ``1 / ||H_o(w)||`` per line
+(``"relative"``: good with well-resolved peaks, but on lightly damped data at a coarse
+resolution it lets the lines between the peaks dominate and the modes do not
+stabilise). The normal matrices of every order ``p <= p_max`` are leading blocks of
+those of ``p_max``, so a stabilisation diagram costs one assembly.
 
-Stabilisation and the automatic choice of the modes
----------------------------------------------------
+Stabilisation and the candidate modes
+-------------------------------------
 A pole is *physical* when it is stable (``Re lambda < 0``), has ``Im lambda > 0``,
 a damping ratio below ``max_damping`` and a natural frequency inside the band. At
-order ``p`` it is *stable* (in the diagram's sense) when a physical pole of order
-``p - 1`` lies within ``freq_tol`` in natural frequency and ``damping_tol`` in
-damping ratio (relative). The stable poles of all orders are grouped: a pole
-joins a group when it is within ``cluster_tol`` (relative, ``|lambda - c| / |c|``)
-of the group's median. A group is a **mode** when its poles come from at least
-``min_orders`` orders and from at least ``persistence`` (fraction) of the orders
-from its first appearance to ``p_max``: a physical mode, once it appears, stays.
-The mode's pole is the median (real and imaginary parts apart) of the group's
-poles from the upper half of the orders where it appears.
+order ``p`` it is *stable in frequency* when a physical pole of order ``p - 1`` lies
+within ``freq_tol`` in natural frequency, and *stable* when also within
+``damping_tol`` in damping ratio (relative; the diagram marks these). The poles
+stable in frequency are followed from order to order along *tracks*: each order's
+poles are matched one-to-one to the tracks by increasing distance
+``|lambda - c| / |c|`` to the track's median ``c``, within ``max(cluster_tol,
+zeta_c / 2)``, so two modes closer than ``cluster_tol`` merge but two close modes
+that both appear at one order stay apart; poles left over start tracks, and tracks
+whose medians agree are merged at the end. A track is a **candidate mode** when its
+poles come from at least ``min_orders`` orders and from at least ``persistence``
+(fraction) of the orders from its first appearance to ``p_max``: a physical mode,
+once it appears, stays. Its pole is the median (real and imaginary parts apart) of
+the track's poles from the upper half of its orders. Which candidates are modes is
+decided by :func:`~receptance.models.frf.modal.identify` from their share of the
+data (:func:`~receptance.models.frf.selection.mode_significance`).
 """
 
 from __future__ import annotations
@@ -60,8 +69,12 @@ def _normal_matrices(
             w = 1.0 / np.where(norm > 0, norm, 1.0)
         elif weighting == "none":
             w = np.ones(N)
+        elif weighting == "channel":
+            w = np.full(N, 1.0 / max(float(np.sqrt(np.mean(np.abs(Ho) ** 2))), 1e-300))
         else:
-            raise DataError(f"weighting must be 'relative' or 'none', got {weighting!r}")
+            raise DataError(
+                f"weighting must be 'channel', 'none' or 'relative', got {weighting!r}"
+            )
         X = w[:, None] * Om
         Y = -(X[:, :, None] * Ho[:, None, :]).reshape(N, P * m)
         Xh = X.conj().T
@@ -101,8 +114,8 @@ def lscf_poles(
         Receptances.
     order : int
         Polynomial order ``p`` (``p m`` poles).
-    weighting : {"relative", "none"}
-        Equation-error weight per response: ``1/||H_o||`` or 1.
+    weighting : {"relative", "none", "channel"}
+        Equation-error weight per response: ``1/||H_o(w)||``, 1 or ``1/rms ||H_o||``.
 
     Returns
     -------
@@ -218,6 +231,71 @@ def _physical(lam: np.ndarray, band: tuple[float, float], max_damping: float) ->
     return out[np.argsort(np.abs(out))]
 
 
+def _tol(c: complex, cluster_tol: float) -> float:
+    """Relative distance within which a pole belongs to the track of ``c``.
+
+    ``cluster_tol``, widened to half the damping ratio for well damped poles, whose
+    estimates scatter more (two modes closer than their half-power bandwidth ``2 zeta``
+    cannot be told apart from one FRF anyway).
+    """
+    return max(cluster_tol, 0.5 * (-c.real / abs(c)))
+
+
+def _track(
+    orders: np.ndarray,
+    poles: list[np.ndarray],
+    stable: list[np.ndarray],
+    cluster_tol: float,
+) -> list[dict[int, complex]]:
+    """Follow stable poles from order to order: at most one pole of each order per track.
+
+    Each order's stable poles are matched to the existing tracks by increasing distance
+    ``|lambda - c| / |c|`` to the track's median ``c`` (within :func:`_tol`); poles left
+    over start new tracks. Modes closer than ``cluster_tol`` merge.
+    """
+    tracks: list[dict[int, complex]] = []
+    centres: list[complex] = []
+    for p, lam, st in zip(orders, poles, stable, strict=True):
+        cand = lam[st]
+        pairs = []
+        for a, x in enumerate(cand):
+            for t, c in enumerate(centres):
+                d = abs(x - c) / abs(c)
+                if d <= _tol(c, cluster_tol):
+                    pairs.append((d, a, t))
+        pairs.sort()
+        used_a: set[int] = set()
+        used_t: set[int] = set()
+        for _, a, t in pairs:
+            if a in used_a or t in used_t:
+                continue
+            used_a.add(a)
+            used_t.add(t)
+            tracks[t][int(p)] = complex(cand[a])
+            v = np.array(list(tracks[t].values()))
+            centres[t] = complex(np.median(v.real), np.median(v.imag))
+        for a, x in enumerate(cand):
+            if a not in used_a:
+                tracks.append({int(p): complex(x)})
+                centres.append(complex(x))
+    # a pole whose estimate converged late may have started a second track: merge tracks
+    # whose centres agree, the longer one keeping its poles where both have one
+    order = sorted(range(len(tracks)), key=lambda t: -len(tracks[t]))
+    merged: list[dict[int, complex]] = []
+    merged_c: list[complex] = []
+    for t in order:
+        c = centres[t]
+        for k, mc in enumerate(merged_c):
+            if abs(c - mc) / abs(mc) <= _tol(mc, cluster_tol):
+                for p, x in tracks[t].items():
+                    merged[k].setdefault(p, x)
+                break
+        else:
+            merged.append(dict(tracks[t]))
+            merged_c.append(c)
+    return merged
+
+
 def stabilisation_diagram(
     omega: np.ndarray,
     H: np.ndarray,
@@ -227,17 +305,16 @@ def stabilisation_diagram(
     max_damping: float = 0.5,
     freq_tol: float = 0.01,
     damping_tol: float = 0.05,
-    cluster_tol: float = 0.01,
+    cluster_tol: float = 0.002,
     min_orders: int = 3,
     persistence: float = 0.6,
 ) -> StabilisationDiagram:
-    """Scan pLSCF orders ``1..max_order`` and choose the modes automatically.
+    """Scan pLSCF orders ``1..max_order`` and propose candidate modes.
 
-    The rule is in the module docstring: stable poles (``freq_tol``,
-    ``damping_tol`` against the previous order) are grouped within
-    ``cluster_tol``; a group is a mode when it is stable in at least
-    ``min_orders`` orders and in a fraction ``persistence`` of the orders from
-    its first appearance on.
+    The rule is in the module docstring: poles stable in frequency (``freq_tol``
+    against the previous order) are tracked across orders within ``cluster_tol``;
+    a track is a candidate when it holds at least ``min_orders`` orders and a
+    fraction ``persistence`` of the orders from its first appearance on.
 
     Parameters
     ----------
@@ -248,7 +325,8 @@ def stabilisation_diagram(
     max_order : int, optional
         Highest order; default ``max(10, ceil(32 / m))`` (``16 m`` poles, room for
         about 10 modes plus noise poles). Raise it for more modes.
-    weighting : {"relative", "none"}
+    weighting : {"relative", "none", "channel"}
+        Equation-error weight (module docstring).
     max_damping : float
         Largest damping ratio accepted for a physical pole.
     freq_tol, damping_tol, cluster_tol : float
@@ -285,54 +363,41 @@ def stabilisation_diagram(
     orders = np.arange(1, max_order + 1)
     poles: list[np.ndarray] = []
     stable: list[np.ndarray] = []
+    freq_stable: list[np.ndarray] = []
     prev = np.empty(0, dtype=complex)
     for p in orders:
         lam = _physical(_poles_of_order(blocks, int(p), m, dt), band, max_damping)
         st = np.zeros(lam.size, dtype=bool)
-        if prev.size:
-            for k, x in enumerate(lam):
-                wn, zeta = abs(x), -x.real / abs(x)
-                wp = np.abs(prev)
-                zp = -prev.real / wp
-                ok = (np.abs(wp - wn) <= freq_tol * wn) & (np.abs(zp - zeta) <= damping_tol * zeta)
-                st[k] = bool(ok.any())
+        sf = np.zeros(lam.size, dtype=bool)
+        if prev.size and lam.size:
+            wn, zeta = np.abs(lam), -lam.real / np.abs(lam)
+            wp = np.abs(prev)
+            zp = -prev.real / wp
+            df = np.abs(wp[None, :] - wn[:, None]) <= freq_tol * wn[:, None]
+            dz = np.abs(zp[None, :] - zeta[:, None]) <= damping_tol * zeta[:, None]
+            sf = df.any(axis=1)
+            st = (df & dz).any(axis=1)
         poles.append(lam)
         stable.append(st)
+        freq_stable.append(sf)
         prev = lam
-
-    # group stable poles across orders
-    cand = [
-        (float(abs(x)), int(p), complex(x))
-        for p, lam, st in zip(orders, poles, stable, strict=True)
-        for x, s in zip(lam, st, strict=True)
-        if s
-    ]
-    cand.sort()
-    groups: list[list[tuple[int, complex]]] = []
-    for _, p, x in cand:
-        if groups:
-            g = groups[-1]
-            vals = np.array([v for _, v in g])
-            c = complex(np.median(vals.real), np.median(vals.imag))
-            if abs(x - c) <= cluster_tol * abs(c):
-                g.append((p, x))
-                continue
-        groups.append([(p, x)])
+    groups = _track(orders, poles, freq_stable, cluster_tol)
     modes: list[complex] = []
     mode_orders: list[np.ndarray] = []
     for g in groups:
-        ords = np.unique([p for p, _ in g])
+        ords = np.array(sorted(g))
         span = max_order - int(ords.min()) + 1
         if ords.size < min_orders or ords.size < persistence * span:
             continue
         upper = ords[ords.size // 2 :]
-        vals = np.array([x for p, x in g if p in set(upper.tolist())])
+        vals = np.array([g[int(p)] for p in upper])
         modes.append(complex(np.median(vals.real), np.median(vals.imag)))
         mode_orders.append(ords)
     if not modes:
         raise DataError(
-            "no mode is stable across model orders; check the data (band, resolution, "
-            "noise) or raise max_order"
+            f"no mode is stable across pLSCF orders 1..{max_order} "
+            f"(weighting {weighting!r}); check the data (band, resolution, noise), "
+            "try --weighting none or a narrower --band, or raise --max-order"
         )
     idx = np.argsort(np.abs(modes))
     settings = {

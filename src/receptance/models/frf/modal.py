@@ -42,7 +42,7 @@ mode that must stay where it is).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -52,6 +52,7 @@ from scipy.optimize import least_squares
 from receptance.errors import DataError, ModelError
 from receptance.models.frf.data import FRFData
 from receptance.models.frf.lscf import StabilisationDiagram, stabilisation_diagram
+from receptance.models.frf.selection import auto_band, auto_max_order, mode_significance
 from receptance.models.system import (
     Eigen,
     SecondOrderSystem,
@@ -74,12 +75,23 @@ def _fmt(z: complex) -> str:
     return f"{z.real:.6g}{z.imag:+.6g}j"
 
 
+#: Weightings of the residue fit and the refinement (``identify(fit_weighting=)``).
+FIT_WEIGHTINGS = ("relative", "channel", "none")
+#: Equation-error weightings of pLSCF (``identify(weighting=)``).
+PLSCF_WEIGHTINGS = ("channel", "none", "relative")
+
+
 def _weights(H: np.ndarray, weighting: str) -> np.ndarray:
-    """Per-value weights (N, n, m): ``1/|H|`` (relative) or 1."""
+    """Per-value weights (N, n, m): ``1/|H|`` (relative), ``1/rms`` per channel, or 1."""
     if weighting == "none":
         return np.ones(H.shape)
+    if weighting == "channel":
+        rms = np.sqrt(np.mean(np.abs(H) ** 2, axis=0, keepdims=True))
+        return np.broadcast_to(1.0 / np.where(rms > 0, rms, 1.0), H.shape).copy()
     if weighting != "relative":
-        raise DataError(f"weighting must be 'relative' or 'none', got {weighting!r}")
+        raise DataError(
+            f"weighting must be one of {', '.join(map(repr, FIT_WEIGHTINGS))}, got {weighting!r}"
+        )
     mag = np.abs(H)
     floor = np.where(mag > 0, mag, np.inf).min(axis=0, keepdims=True)
     floor = np.where(np.isfinite(floor), floor, 1.0)
@@ -640,12 +652,17 @@ class ModalFit:
     stabilisation : StabilisationDiagram
     fit_error : ndarray, shape (n, m)
         Relative RMS error per channel, ``||H_fit - H|| / ||H||`` over the band.
+    choices : dict
+        What :func:`identify` chose and why: ``band_hz``, ``lines``, ``max_order``,
+        ``weighting``, ``fit_weighting``, ``candidates``, ``rejected`` (pole,
+        significance, why), ``significance`` of the kept modes.
     """
 
     model: ModalModel
     data: FRFData
     stabilisation: StabilisationDiagram
     fit_error: np.ndarray
+    choices: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> str:
         """Modes (frequency, damping, pole) and the worst channel fit error."""
@@ -730,40 +747,66 @@ class ModalFit:
         )
 
 
+def _positive_int(name: str, value: Any, least: int) -> None:
+    if value is not None and (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or value < least
+    ):
+        raise DataError(f"{name} must be a whole number >= {least} (or automatic), got {value!r}")
+
+
 def identify(
     data: FRFData,
     *,
     n_modes: int | None = None,
     max_order: int | None = None,
+    band: tuple[float, float] | None = None,
     residuals: str = "both",
     symmetric: bool = True,
-    weighting: str = "relative",
+    weighting: str = "channel",
+    fit_weighting: str = "relative",
     refine: bool = True,
+    min_significance: float = 0.25,
     **stabilisation: Any,
 ) -> ModalFit:
     """Identify a modal model from measured receptances (pLSCF poles, LS residues).
 
-    Steps: :func:`~receptance.models.frf.identify.stabilisation_diagram` chooses the modes,
-    :func:`refine_poles` refines them, :func:`fit_residues` gives residues and
-    residual terms, and :meth:`ModalModel.from_residues` the mode shapes.
+    Steps: the band (:func:`~receptance.models.frf.selection.auto_band` unless given) and
+    the highest order (:func:`~receptance.models.frf.selection.auto_max_order` unless
+    given); :func:`~receptance.models.frf.identify.stabilisation_diagram` proposes
+    candidate modes; :func:`fit_residues` fits them all and candidates whose
+    :func:`~receptance.models.frf.selection.mode_significance` is below
+    ``min_significance`` are dropped (they fit noise); :func:`refine_poles` refines the
+    rest, :func:`fit_residues` gives residues and residual terms, and
+    :meth:`ModalModel.from_residues` the mode shapes. :attr:`ModalFit.choices` records
+    every choice.
 
     Parameters
     ----------
     data : FRFData
     n_modes : int, optional
-        Number of modes expected in the band. When the automatic rule finds more,
-        the ones stable in the most orders are kept; fewer raises.
+        Number of modes expected in the band. When more are found, the most
+        significant are kept; fewer raises.
     max_order : int, optional
-        Highest pLSCF order of the stabilisation diagram.
+        Highest pLSCF order of the stabilisation diagram (default: from the peaks).
+    band : (float, float), optional
+        ``(f_min, f_max)`` [Hz] of the lines to use (default: all but two at each edge).
     residuals : {"both", "lower", "upper", "none"}
         Residual terms fitted with the residues.
     symmetric : bool
         Assume reciprocity for the full receptance when only ``H B`` is measured.
-    weighting : {"relative", "none"}
-        Weighting of both the pLSCF and the residue fit.
+    weighting : {"channel", "none", "relative"}
+        pLSCF equation-error weight: each response row scaled to unit RMS (default),
+        1, or ``1/||H_o(w)||`` per line (works only with well-resolved peaks).
+    fit_weighting : {"relative", "channel", "none"}
+        Weight of the residue fit and the refinement: ``1/|H_ij(w)|`` (relative noise,
+        default), ``1/rms`` per channel (noise floor), or 1.
     refine : bool
         Refine the chosen poles by nonlinear least squares on the FRF error
         (:func:`refine_poles`); the stabilisation diagram keeps the pLSCF poles.
+    min_significance : float
+        Smallest :func:`~receptance.models.frf.selection.mode_significance` of a mode.
     **stabilisation
         Tolerances passed to :func:`~receptance.models.frf.identify.stabilisation_diagram`.
 
@@ -774,24 +817,65 @@ def identify(
     Raises
     ------
     DataError
-        No stable mode, fewer than ``n_modes``, or an unknown ``residuals`` option.
+        No stable mode, fewer than ``n_modes``, or an unknown option.
     """
     if residuals not in _RESIDUALS:
         raise DataError(f"residuals must be one of {sorted(_RESIDUALS)}, got {residuals!r}")
-    if n_modes is not None and (
-        isinstance(n_modes, (bool, np.bool_))
-        or not isinstance(n_modes, (int, np.integer))
-        or n_modes < 1
-    ):
-        raise DataError(f"n_modes must be a whole number >= 1 (or automatic), got {n_modes!r}")
-    if max_order is not None and (
-        isinstance(max_order, (bool, np.bool_)) or not isinstance(max_order, (int, np.integer))
-    ):
-        raise DataError(f"max_order must be a whole number >= 2, got {max_order!r}")
+    _positive_int("n_modes", n_modes, 1)
+    _positive_int("max_order", max_order, 2)
+    if fit_weighting not in FIT_WEIGHTINGS:
+        raise DataError(
+            f"fit_weighting must be one of {', '.join(map(repr, FIT_WEIGHTINGS))}, "
+            f"got {fit_weighting!r}"
+        )
+    if weighting not in PLSCF_WEIGHTINGS:
+        raise DataError(
+            f"weighting must be one of {', '.join(map(repr, PLSCF_WEIGHTINGS))}, "
+            f"got {weighting!r}"
+        )
+    choices: dict[str, Any] = {"weighting": weighting, "fit_weighting": fit_weighting}
+    if band is not None:
+        f_lo, f_hi = (float(x) for x in band)
+        if not (np.isfinite(f_lo) and np.isfinite(f_hi) and 0 <= f_lo < f_hi):
+            raise DataError(f"band must be 0 <= f_min < f_max [Hz], got {band!r}")
+        data = data.band(f_lo, f_hi)
+        choices["band_source"] = "given"
+    else:
+        w_lo, w_hi = auto_band(data.omega)
+        data = data.band(w_lo, w_hi, freq_unit="rad/s")
+        choices["band_source"] = "automatic: every line but 2 at each edge"
+    choices["band_hz"] = [float(data.freq_hz[0]), float(data.freq_hz[-1])]
+    choices["lines"] = int(data.omega.size)
+    if max_order is None:
+        max_order, peaks = auto_max_order(data.H)
+        choices["max_order_source"] = f"automatic: {peaks} resonance peak(s) seen"
+    else:
+        choices["max_order_source"] = "given"
+    choices["max_order"] = int(max_order)
     stab = stabilisation_diagram(
         data.omega, data.H, max_order=max_order, weighting=weighting, **stabilisation
     )
+    lower, upper = _RESIDUALS[residuals]
     poles = stab.modes
+    A, _, _ = fit_residues(
+        data.omega, data.H, poles, lower=lower, upper=upper, weighting=fit_weighting
+    )
+    sig = mode_significance(data.omega, data.H, poles, A)
+    keep = sig >= min_significance
+    choices["candidates"] = int(poles.size)
+    choices["rejected"] = [
+        {"pole": complex(p), "significance": float(g),
+         "why": f"carries {g:.2g} of |H| around its resonance (< {min_significance}): "
+                "fits noise"}
+        for p, g in zip(poles, sig, strict=True) if not g >= min_significance
+    ]
+    if not keep.any():
+        raise DataError(
+            f"none of the {poles.size} candidate mode(s) of the stabilisation diagram stands "
+            f"above the noise (largest significance {float(sig.max()):.2g} < "
+            f"{min_significance}); check the data and the band"
+        )
+    poles, sig = poles[keep], sig[keep]
     if n_modes is not None:
         if poles.size < n_modes:
             raise DataError(
@@ -799,17 +883,22 @@ def identify(
                 "widen the band, or lower the noise"
             )
         if poles.size > n_modes:
-            strength = np.array([o.size for o in stab.mode_orders])
-            keep = np.sort(np.argsort(-strength, kind="stable")[:n_modes])
-            poles = poles[keep]
-    lower, upper = _RESIDUALS[residuals]
+            order = np.argsort(-sig, kind="stable")
+            dropped = np.sort(order[n_modes:])
+            for k in dropped:
+                choices["rejected"].append({
+                    "pole": complex(poles[k]), "significance": float(sig[k]),
+                    "why": f"n_modes = {n_modes} keeps the most significant"})
+            keep_idx = np.sort(order[:n_modes])
+            poles, sig = poles[keep_idx], sig[keep_idx]
     if refine:
         poles = refine_poles(
-            data.omega, data.H, poles, lower=lower, upper=upper, weighting=weighting
+            data.omega, data.H, poles, lower=lower, upper=upper, weighting=fit_weighting
         )
     A, LR, UR = fit_residues(
-        data.omega, data.H, poles, lower=lower, upper=upper, weighting=weighting
+        data.omega, data.H, poles, lower=lower, upper=upper, weighting=fit_weighting
     )
+    choices["significance"] = [float(g) for g in sig]
     model = ModalModel.from_residues(
         poles,
         A,
@@ -821,4 +910,4 @@ def identify(
     )
     Hfit = model.frf(data.omega)
     err = np.linalg.norm(Hfit - data.H, axis=0) / np.linalg.norm(data.H, axis=0)
-    return ModalFit(model=model, data=data, stabilisation=stab, fit_error=err)
+    return ModalFit(model=model, data=data, stabilisation=stab, fit_error=err, choices=choices)

@@ -1,0 +1,174 @@
+"""Identification on data shaped like a real impact test (issue 16).
+
+Six lightly damped modes (damping ratios 1e-4 .. 1e-3), 0-1000 Hz at 1 Hz with the 0 Hz
+line, accelerance, 3 % relative noise, one accelerometer and a roving hammer: the peaks
+are 10-100 times narrower than the line spacing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from receptance.cli import app
+from receptance.control.assign import partial_assignment
+from receptance.errors import DataError
+from receptance.models.frf.identify import identify, match_poles, read_frf, synthetic_frf
+from receptance.models.system import SecondOrderSystem
+
+FREQS = np.array([61.3, 143.7, 251.2, 388.9, 612.4, 847.1])  # Hz
+ZETAS = np.array([1e-4, 2e-4, 3e-4, 5e-4, 8e-4, 1e-3])
+
+
+def structure(freq_hz, zeta, n: int, seed: int = 0, inputs=(0,)) -> SecondOrderSystem:
+    """``M = I``, modes ``Q`` (random orthogonal), exact natural frequencies and damping."""
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
+    K = Q @ np.diag(w**2) @ Q.T
+    C = Q @ np.diag(2 * np.asarray(zeta) * w) @ Q.T
+    B = np.zeros((n, len(inputs)))
+    B[list(inputs), range(len(inputs))] = 1.0
+    return SecondOrderSystem(np.eye(n), C, K, B)
+
+
+def upper(system) -> np.ndarray:
+    p = system.poles[system.poles.imag > 0]
+    return p[np.argsort(np.abs(p))]
+
+
+def impact_test_csv(path: Path, system, *, noise=0.03, seed=1, layout="hammer") -> Path:
+    """Accelerance CSV, 0..1000 Hz at 1 Hz (0 Hz line written as the analyser does)."""
+    f = np.arange(0.0, 1001.0)
+    H = system.receptance_input(2j * np.pi * f[1:])[:, :, 0]  # (N, n): H_i1
+    rng = np.random.default_rng(seed)
+    e = (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)) / math.sqrt(2)
+    A = -((2 * np.pi * f[1:]) ** 2)[:, None] * H * (1 + noise * e)
+    A = np.vstack([1e-9 * (1 + 1j) * np.ones((1, H.shape[1])), A])  # DC line: noise
+    n = H.shape[1]
+    # roving hammer: the accelerometer at DoF 1, the hammer at DoF j: H_1j (= H_j1)
+    names = [f"H1_{j + 1}" if layout == "hammer" else f"H{j + 1}_1" for j in range(n)]
+    lines = ["# quantity: accelerance", "freq," + ",".join(names)]
+    lines += [
+        f"{fk:g}," + ",".join(str(complex(a)) for a in row) for fk, row in zip(f, A, strict=True)
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def plant() -> SecondOrderSystem:
+    return structure(FREQS, ZETAS, 6)
+
+
+@pytest.fixture(scope="module")
+def hammer_file(tmp_path_factory, plant) -> Path:
+    return impact_test_csv(tmp_path_factory.mktemp("impact") / "hammer.csv", plant)
+
+
+def test_defaults_find_every_mode_of_an_impact_test(hammer_file, plant):
+    res = CliRunner().invoke(app, ["frf", str(hammer_file), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    found = np.array([complex(a, b) for a, b in out["poles"]])
+    true = upper(plant)
+    assert found.size == 6
+    # frequency within 0.2 % (the issue's bar); measured: 0.003 % at worst
+    assert np.all(match_poles(found, true) < 2e-3)
+    freq_err = np.abs(np.sort(out["freq_hz"]) / FREQS - 1)
+    assert freq_err.max() < 1e-4
+    # damping, the hard part at 1 Hz lines and 0.01-0.1 Hz half-power bands: measured
+    # 5.4 % worst (mode 3, zeta 3e-4), 2.5 % at zeta = 1e-4
+    zeta_err = np.abs(np.array(out["damping_ratio"])[np.argsort(out["freq_hz"])] / ZETAS - 1)
+    assert zeta_err.max() < 0.15
+    ch = out["choices"]
+    assert ch["band_hz"][0] > 1.5 and ch["band_hz"][1] < 999  # automatic band, DC dropped
+    assert ch["lines"] == 996
+    assert out["n"] == 6 and out["m"] == 1 and out["B"][0] == [1.0]
+    assert max(out["fit_error"]) < 0.05  # the 3 % noise level
+
+
+def test_design_from_the_impact_test_places_targets_on_the_true_plant(hammer_file, plant):
+    model = identify(read_frf(hammer_file)).model
+    true = upper(plant)
+    # add damping to the two lowest modes: zeta 2 % at the same natural frequencies
+    move = [complex(model.poles[np.argmin(np.abs(model.poles - x))]) for x in true[:2]]
+    targets = [abs(x) * complex(-0.02, math.sqrt(1 - 0.02**2)) for x in true[:2]]
+    design = partial_assignment(model, move=move, to=targets)
+    closed = plant.closed_loop(design.F, design.G).poles
+    assert np.all(match_poles(closed, targets) < 0.02)  # measured: 0.0073 % worst
+    # the modes not moved stay (no spillover from the identified model's error)
+    assert np.all(match_poles(closed, true[2:]) < 1e-3)  # measured: 0.005 % worst
+
+
+def test_roving_accelerometer_reads_the_same_plant(tmp_path, plant, hammer_file):
+    # one reference (hammer at DoF 1), the accelerometer at every DoF: H_j1 directly
+    acc = read_frf(impact_test_csv(tmp_path / "acc.csv", plant, layout="accelerometer"))
+    ham = read_frf(hammer_file)
+    assert acc.input_dofs() == ham.input_dofs() == [1]
+    np.testing.assert_array_equal(acc.H, ham.H)  # same values by construction
+    assert acc.omega[0] == pytest.approx(2 * np.pi)  # the 0 Hz line was dropped
+
+
+def test_hammer_layout_needs_the_driving_point(tmp_path, plant):
+    path = impact_test_csv(tmp_path / "h.csv", plant)
+    lines = path.read_text().splitlines()
+    # drop the H1_1 column: the hammer never hit the accelerometer's DoF
+    cut = [",".join(row.split(",")[:1] + row.split(",")[2:]) for row in lines[1:]]
+    path.write_text("\n".join([lines[0], *cut]) + "\n")
+    with pytest.raises(DataError, match="missing channel.*H1_1"):
+        read_frf(path)
+    res = CliRunner().invoke(app, ["frf", str(path)])
+    assert res.exit_code != 0 and "H1_1" in res.output and "Traceback" not in res.output
+
+
+@pytest.mark.parametrize("inputs", [(0,), (0, 2)])
+def test_modes_one_percent_apart_are_separated(inputs):
+    # 100 Hz and 101 Hz, zeta 1e-3 (half-power bands 0.2 Hz), 1 Hz lines, 3 % noise
+    sys = structure([100.0, 101.0, 180.0], [1e-3, 1e-3, 1e-3], 3, seed=3, inputs=inputs)
+    fit = identify(synthetic_frf(sys, 1.0, 300.0, 1.0, noise=0.03, seed=1))
+    assert fit.model.poles.size == 3
+    assert np.all(match_poles(fit.model.poles, upper(sys)) < 1e-4)  # measured: 3.6e-5, 1.8e-5 worst
+
+
+def test_noise_candidates_are_reported_not_kept(hammer_file):
+    fit = identify(read_frf(hammer_file))
+    ch = fit.choices
+    assert ch["candidates"] == 6 + len(ch["rejected"])
+    assert min(ch["significance"]) > 0.5  # each kept mode dominates its own resonance
+    assert all(r["significance"] < 0.05 and "noise" in r["why"] for r in ch["rejected"])
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--n-modes", "0"], "n-modes"),
+        (["--max-order", "1"], "max-order"),
+        (["--band", "10-990"], "FMIN:FMAX"),
+        (["--band", "990:10"], "FMIN < FMAX"),
+        (["--weighting", "heavy"], "weighting"),
+        (["--B", "1;x"], "--B"),
+    ],
+)
+def test_cli_options_reject_bad_values(hammer_file, args, message):
+    res = CliRunner().invoke(app, ["frf", str(hammer_file), *args])
+    assert res.exit_code != 0
+    assert message in res.output and "Traceback" not in res.output
+
+
+def test_cli_band_and_order_are_used(hammer_file, tmp_path):
+    res = CliRunner().invoke(
+        app, ["frf", str(hammer_file), "--band", "10:990", "--max-order", "40",
+              "--weighting", "none", "--n-modes", "6", "--json", "--plot", str(tmp_path)]
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["choices"]["band_hz"] == [10.0, 990.0]
+    assert out["choices"]["max_order"] == 40 and out["choices"]["weighting"] == "none"
+    assert np.all(np.abs(np.sort(out["freq_hz"]) / FREQS - 1) < 1e-4)
+    assert (tmp_path / "stabilisation.png").stat().st_size > 5000
