@@ -16,7 +16,15 @@ import numpy as np
 from receptance.errors import CaseFileError, ReceptanceError
 from receptance.jsonable import jsonable
 from receptance.plots import study as ps
-from receptance.report import FigureRef, Section, Table, write_report
+from receptance.report import (
+    FigureRef,
+    Section,
+    Table,
+    agreement_mark,
+    errata_codes,
+    printed_agreement,
+    write_report,
+)
 from receptance.simulation.simulate import NoiseSpec
 from receptance.studies.cases import Case, builtin_names
 from receptance.studies.catalogue import as_case, derive_case, get_study, studies_for
@@ -150,11 +158,14 @@ class RunSummary:
         return sum(len(c.studies) for c in self.cases)
 
     def line(self) -> str:
-        """The closing line of ``receptance run``."""
+        """The closing line of ``receptance run``; with built-in cases, how many printed
+        values agree (counted from the rows of the report's printed-vs-computed tables)."""
         errs = f", {len(self.errors)} failed" if self.errors else ""
+        rows = [r for c in self.cases for r in c.summary.get("printed_vs_computed") or []]
+        printed = f"; {printed_agreement(rows).line()}" if rows else ""
         return (f"{len(self.cases)} case(s), {self.studies} studies{errs}, "
                 f"{len(self.figures)} figures in {self.wall_time:.1f} s"
-                f"{' (quick)' if self.quick else ''}; report: {self.report}")
+                f"{' (quick)' if self.quick else ''}{printed}; report: {self.report}")
 
 
 def _folder(name: str, taken: set[str]) -> str:
@@ -275,13 +286,16 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
 
 def _comparison_table(rows: list[dict[str, Any]]) -> Any:
 
+    codes = errata_codes()
     return Table("Printed in the dissertation vs computed here (live)",
                  ["quantity", "printed", "computed", "max |difference|", "agree", "note"],
                  [[r["quantity"], r["printed"],
                    f"FAILED: {r['error']}" if r.get("error") else r["computed"],
-                   _fmt(r["max_abs_difference"]), r["agree"], r["note"]] for r in rows],
-                 note="agree: within half a unit of the last printed digit. Notes name the "
-                      "ERRATA entry that explains a difference.")
+                   _fmt(r["max_abs_difference"]), agreement_mark(r, codes), r["note"]]
+                  for r in rows],
+                 note=f"agree: within half a unit of the last printed digit. "
+                      f"{printed_agreement(rows).line()}: the notes link the entry of the "
+                      "errata that explains a difference.")
 
 
 def _metrics_table(st: StudyResult) -> Any:
@@ -320,7 +334,7 @@ def _report_sections(runs: list[CaseRun], root: Path) -> list[Any]:
                 title=f"{st.name}: {st.title}", paragraphs=paras, tables=[_metrics_table(st)],
                 figures=[FigureRef(f.path.relative_to(root).as_posix(), f.caption)
                          for f in st.figures],
-                anchor=f"{cr.folder}-{st.name}"))
+                anchor=f"{cr.folder}-{st.name}", group=st.name))
         paras = [s["description"] or "(no description)", f"source: {s['source']}"]
         paras += [f"ERROR {e}" for e in cr.errors]
         try:
@@ -436,7 +450,7 @@ def run_cases(
     wall = time.perf_counter() - t0
     report = write_report(
         out / "report.html", "receptance: Chapter 4 test cases, end to end",
-        _report_sections(runs, out),
+        _report_sections(runs, out), errata=True,
         intro=(f"{len(runs)} case(s), {'quick' if quick else 'full'} run, "
                f"{wall:.1f} s of computation. Every number below was computed by receptance "
                f"{__version__} for this report; 'printed' values are quoted from Duarte (2022) "

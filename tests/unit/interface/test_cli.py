@@ -213,3 +213,15 @@ def test_frf_identify_command(capsys, tmp_path):
     assert code == 2 and err.startswith("error: ")
 
 
+
+
+def test_version_has_one_source_and_python_m_runs_the_cli(capsys):
+    from importlib.metadata import version
+
+    import receptance
+
+    assert run_ok(capsys, "--version").strip() == f"receptance {receptance.__version__}"
+    assert version("receptance") == receptance.__version__  # the metadata reads __init__.py
+    done = subprocess.run([sys.executable, "-m", "receptance", "--version"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == f"receptance {receptance.__version__}"
