@@ -131,7 +131,11 @@ def test_typed_case_is_frozen_and_its_fields_are_the_schema_keys():
         case.plant.dead_zone.right[0] = 9.0  # arrays are read-only
     # every dotted key of the schema is an attribute path of the typed case
     case = case.with_changes({"compensation.excitation": {"amplitude": 1.0, "frequency": 2.0},
-                              "simulation.noise": {"power": 1e-9, "sample_time": 0.01}})
+                              "simulation.noise": {"power": 1e-9, "sample_time": 0.01},
+                              "plant.delay_variation": {"kind": "sine"},
+                              "simulation.input_disturbance": {"kind": "step"},
+                              "compensation.saturation": {"upper": [1.0], "lower": [-1.0]},
+                              "compensation.backlash": {"right": [0.1]}})
     assert case.compensation.excitation.duration == float("inf")
     assert case.simulation.noise.seed == 0
     for path, keys in SCHEMA.items():
