@@ -19,6 +19,8 @@ from tests.conftest import CASE4
 
 KINDS = {"states", "displacements", "velocities", "phase", "control", "estimates", "omega",
          "response_control", "control_omega", "noise", "nyquist", "limit_cycle"}
+# the frequency views (plots/bode.py; drawn in tests/unit/interface/test_figure_bode.py)
+BODE = {"bode_receptance", "bode_open_loop", "bode_sensitivity", "bode_filter"}
 
 
 def _result(seed: int, n: int = 3, m: int = 1, T: int = 31) -> Result:
@@ -41,7 +43,7 @@ def analyses() -> dict:
 
 
 def test_every_documented_and_catalogued_kind_is_registered():
-    assert set(ps.FIGURE_KINDS) == KINDS
+    assert set(ps.FIGURE_KINDS) == KINDS | BODE
     used = {spec.kind for name in builtin_names() for st in studies_for(as_case(name))
             for spec in st.figures}
     assert used <= set(ps.FIGURE_KINDS), used - set(ps.FIGURE_KINDS)
@@ -50,6 +52,7 @@ def test_every_documented_and_catalogued_kind_is_registered():
     assert not ps.get_figure_kind("noise").labels_in_caption
     assert not ps.get_figure_kind("nyquist").labels_in_caption
     assert ps.get_figure_kind("limit_cycle").labels_in_caption
+    assert not any(ps.get_figure_kind(k).labels_in_caption for k in BODE)
 
 
 def test_unknown_kind_is_a_clear_error():

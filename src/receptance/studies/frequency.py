@@ -1,0 +1,212 @@
+"""The frequency views of a case (``receptance bode``): receptance, loops, S and T, filter.
+
+:func:`case_frequency` evaluates, on one grid, the model's receptance ``H(jw)`` and the loop
+broken at the plant input in up to three forms: delay-free (the design's ideal loop),
+delayed without predictor, and with the case's predictor (continuous FSP with its model
+``H_delta``, or the discrete FSP), each with ``S``, ``T`` and its margins, plus the
+predictor's filter. A sampled design (``design.domain = "sampled"``) or a discrete
+predictor gives sampled loops (ZOH at ``Ts``, up to ``pi / Ts``). The figures are drawn
+by :mod:`receptance.plots.bode` (``plot_case_frequency(view, kind)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from receptance.control import frequency as fr
+from receptance.errors import CaseFileError
+from receptance.studies.cases import Case
+from receptance.studies.design import design_filter, design_gains, realised_delay
+from receptance.studies.units import case_units
+
+__all__ = ["LOOPS", "CaseFrequency", "LoopView", "case_frequency"]
+
+#: The loops a case can show, in drawing order.
+LOOPS = ("delay-free", "delayed", "predictor")
+
+
+@dataclass(frozen=True)
+class LoopView:
+    """One loop of a case: ``L``, ``S``, ``T`` and the margins of each input.
+
+    Attributes
+    ----------
+    name : str
+        ``"delay-free"``, ``"delayed"`` or ``"predictor"``.
+    loop, S, T : FrequencyResponse
+    margins : list of Margins
+        One per input (loop at a time when there are several).
+    stable : bool or None
+        Whether the closed loop is stable.
+    basis : str
+        How ``stable`` was decided.
+    """
+
+    name: str
+    loop: fr.FrequencyResponse
+    S: fr.FrequencyResponse
+    T: fr.FrequencyResponse
+    margins: list[fr.Margins]
+    stable: bool | None
+    basis: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: label, stability, margins per input (no curves)."""
+        return {"label": self.loop.label, "closed_loop_stable": self.stable,
+                "stability_basis": self.basis,
+                "margins": [m.to_dict() for m in self.margins]}
+
+
+@dataclass(frozen=True)
+class CaseFrequency:
+    """The frequency views of a case (:func:`case_frequency`).
+
+    Attributes
+    ----------
+    case : str
+        Its name.
+    receptance : FrequencyResponse
+        ``H(jw)`` of the controller's model, shape (F, n, n).
+    loops : dict
+        Name -> :class:`LoopView`, in the order of :data:`LOOPS`.
+    filter : tuple of FrequencyResponse or None
+        ``phi`` and ``1 - phi e^{-s tau}`` of the predictor (None without one).
+    Ts : float or None
+        Sample time of the loops when sampled.
+    delay : float
+        The case's input delay [s].
+    units : Units
+    notes : list of str
+        What the reader should know (a delay rounded to whole samples, loop-at-a-time).
+    """
+
+    case: str
+    receptance: fr.FrequencyResponse
+    loops: dict[str, LoopView]
+    filter: tuple[fr.FrequencyResponse, fr.FrequencyResponse] | None
+    Ts: float | None
+    delay: float
+    units: Any = None
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self, *, curves: bool = False) -> dict[str, Any]:
+        """JSON-ready: margins and stability per loop; the curves too when ``curves``."""
+        out: dict[str, Any] = {
+            "case": self.case, "delay_s": self.delay, "Ts": self.Ts,
+            "omega_range_rad_s": [float(self.receptance.omega[0]),
+                                  float(self.receptance.omega[-1])],
+            "loops": {k: v.to_dict() for k, v in self.loops.items()},
+            "notes": list(self.notes),
+        }
+        if curves:
+            out["curves"] = {"H": self.receptance.to_dict(),
+                             **{f"{k}: {r.name}": r.to_dict() for k, v in self.loops.items()
+                                for r in (v.loop, v.S, v.T)}}
+            if self.filter is not None:
+                out["curves"].update({r.name: r.to_dict() for r in self.filter})
+        return out
+
+
+def _receptance_unit(units: Any, n: int) -> str:
+    dofs = {units.x(i) for i in range(n)}
+    if len(dofs) == 1 and "" not in dofs and units.control:
+        return f"{dofs.pop()}/{units.control}"
+    return ""
+
+
+def case_frequency(
+    case: Case,
+    *,
+    loops: tuple[str, ...] | list[str] | None = None,
+    lo: float | None = None,
+    hi: float | None = None,
+    points: int = 1200,
+) -> CaseFrequency:
+    """Evaluate the frequency views of ``case`` on one grid.
+
+    Parameters
+    ----------
+    case : Case
+    loops : sequence of str, optional
+        Which of :data:`LOOPS` to evaluate (default: those that exist for the case: the
+        delayed and predictor loops need a delay, the predictor loop a predictor).
+    lo, hi : float, optional
+        Band [rad/s] (default: a decade below the lowest and above the highest natural
+        frequency; at most ``pi / Ts`` for sampled loops).
+    points : int
+        Log-spaced points (the grid is refined at lightly damped modes).
+
+    Returns
+    -------
+    CaseFrequency
+
+    Raises
+    ------
+    CaseFileError
+        An unknown loop name, or a loop the case does not have.
+    """
+    system = case.controller_model
+    d = design_gains(case)
+    p = case.predictor
+    has_pred = p.kind != "none" and case.delay > 0
+    available = [k for k in LOOPS if k == "delay-free" or (case.delay > 0 and
+                 (k == "delayed" or has_pred))]
+    chosen = list(available if loops is None else loops)
+    for k in chosen:
+        if k not in LOOPS:
+            raise CaseFileError(f"unknown loop {k!r}; choose from {', '.join(LOOPS)}")
+        if k not in available:
+            why = "no delay" if case.delay == 0 else "no predictor ([predictor] kind = 'none')"
+            raise CaseFileError(f"case {case.name!r} has no {k} loop ({why}); choose from "
+                                f"{', '.join(available)}")
+    Ts = None
+    if d.domain == "sampled" and d.Ts is not None:
+        Ts = float(d.Ts)
+    elif has_pred and p.kind == "discrete":
+        Ts = float(p.Ts)
+    units = case_units(case)
+    notes: list[str] = []
+    tau = float(case.delay)
+    if Ts is not None:
+        tau_l = realised_delay(case, Ts)
+        if tau_l != tau:
+            notes.append(f"the delay {tau:g} s is taken as {tau_l:g} s, whole samples of "
+                         f"Ts = {Ts:g} s")
+        tau = tau_l
+    w = fr.frequency_grid(system, Ts=Ts, delay=tau, lo=lo, hi=hi, points=points)
+    H = fr.receptance_response(system, w, unit=_receptance_unit(units, case.n))
+    views: dict[str, LoopView] = {}
+    filt = design_filter(case) if has_pred else None
+    for k in (k for k in LOOPS if k in chosen):
+        if k == "predictor":
+            model = None
+            if p.kind == "continuous" and p.delta:
+                model = system.with_changes(delta=float(p.delta))
+            ptau = realised_delay(case, float(case.simulation.step)) if Ts is None else tau
+            L = fr.predictor_open_loop(system, d.F, d.G, w, delay=ptau, filt=filt,
+                                       model=model, Ts=Ts,
+                                       label=f"{'discrete' if Ts else 'continuous'} FSP, "
+                                             f"delay {ptau:g} s")
+            stable = fr.closed_loop_stable(system, d.F, d.G, Ts=Ts)
+            basis = ("nominal FSP: the closed loop has the delay-free poles and the "
+                     "filter's (model = plant" +
+                     (f" up to the predictor's added damping delta = {p.delta:g})"
+                      if model is not None else ")"))
+        else:
+            kt = 0.0 if k == "delay-free" else tau
+            L = fr.open_loop(system, d.F, d.G, w, delay=kt, Ts=Ts)
+            stable = fr.closed_loop_stable(system, d.F, d.G, delay=kt, Ts=Ts)
+            basis = ("eigenvalues" if kt == 0 else
+                     "rightmost root of the delay equation" if Ts is None else
+                     "eigenvalues with the delay line")
+        S, T = fr.sensitivities(L)
+        ms = [fr.margins(fr.loop_at_a_time(L, i), closed_loop_stable=stable)
+              for i in range(case.m)]
+        views[k] = LoopView(k, L, S, T, ms, stable, basis)
+    ftr = None
+    if filt is not None:
+        ftr = fr.filter_response(filt, w)
+    if case.m > 1:
+        notes.append("margins are loop-at-a-time: one input broken, the others closed")
+    return CaseFrequency(case.name, H, views, ftr, Ts, float(case.delay), units, notes)

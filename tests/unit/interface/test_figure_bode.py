@@ -1,0 +1,135 @@
+"""The frequency views of a case: `receptance bode`, its figures and their numbers."""
+
+from __future__ import annotations
+
+import json
+
+import control
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from matplotlib.text import Text
+
+from receptance.cli import main
+from receptance.control.nonlinear.loops import predictor_loop
+from receptance.control.roots import delayed_loop_roots
+from receptance.plots import bode as pb
+from receptance.plots import study as ps
+from receptance.plots.style import clipped_texts, min_font
+from receptance.studies.cases import load_case
+from receptance.studies.design import design_filter, design_gains
+from receptance.studies.frequency import case_frequency
+
+
+@pytest.fixture(scope="module")
+def views() -> dict:
+    return {name: case_frequency(load_case(name), points=300) for name in ("case1", "case4")}
+
+
+def _run(capsys, *args: str) -> tuple[int, str, str]:
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_the_discrete_predictor_loop_matches_the_harmonic_balance_loop(views):
+    """Two implementations of the discrete FSP loop (frequency views, limit-cycle analysis)."""
+    case = load_case("case4")
+    v = views["case4"]
+    d = design_gains(case)
+    ell = int(round(case.delay / v.Ts))
+    ref = predictor_loop(case.controller_model, d.F, d.G, v.Ts, ell, filter=design_filter(case))
+    L = v.loops["predictor"].loop
+    assert np.max(np.abs(L.values[:, 0, 0] - ref(L.omega))) < 1e-9 * np.max(np.abs(ref(L.omega)))
+    # the nominal discrete FSP closes on the delay-free poles: its stability is theirs
+    assert v.loops["predictor"].stable is v.loops["delay-free"].stable is True
+    assert v.loops["delayed"].stable is False  # Fig. 4.33: unstable without the predictor
+
+
+def test_case_margins_bracket_the_delay_that_destabilises_the_design(views):
+    """The delay margin of the delay-free loop of case I against the exact delay equation."""
+    case = load_case("case1")
+    d = design_gains(case)
+    dm = views["case1"].loops["delay-free"].margins[0].delay_margin
+    assert 0 < dm < case.delay  # tau = 5 s destabilises F1, G1 (Fig. 4.4)
+    for factor, stable in ((0.97, True), (1.03, False)):
+        root = delayed_loop_roots(case.controller_model, d.F, d.G, factor * dm, count=1)[0]
+        assert bool(root.s.real < 0) is stable, factor
+
+
+@pytest.mark.parametrize("kind", list(pb.FREQUENCY_FIGURES))
+def test_every_frequency_figure_is_labelled_readable_and_inside_the_canvas(views, kind):
+    for name, v in views.items():
+        fig = pb.plot_case_frequency(v, kind)
+        assert isinstance(fig, Figure), (name, kind)
+        assert clipped_texts(fig) == [], (name, kind)
+        for ax in fig.axes:
+            assert ax.get_xscale() == "log"
+            assert "[" in ax.get_ylabel() or "(" in ax.get_ylabel(), ax.get_ylabel()
+        assert "frequency [rad/s]" in fig.axes[-1].get_xlabel()
+        low = min_font(fig)
+        assert all(t.get_fontsize() >= low - 1e-9 for t in fig.findobj(Text) if t.get_text())
+        # unwrapped phase: no step of 360 degrees between neighbours on any drawn curve
+        for line in fig.axes[1].get_lines():
+            y = np.asarray(line.get_ydata(), dtype=float)
+            if y.size > 10:
+                steps = np.abs(np.diff(y))
+                assert np.nanmax(steps, initial=0.0) < 300.0, (name, kind)
+
+
+def test_the_registered_bode_kinds_draw_the_case_figures(views):
+    for kind in pb.FREQUENCY_FIGURES:
+        k = ps.get_figure_kind(f"bode_{kind}")
+        fig = k.draw(ps.FigureInput(kind=k.name, results=[], labels=[], title="T",
+                                    frequency=lambda: views["case1"]))
+        assert fig.get_suptitle() == "T"
+        with pytest.raises(ValueError, match="frequency views"):
+            k.draw(ps.FigureInput(kind=k.name, results=[], labels=[]))
+
+
+def test_a_case_without_delay_has_only_the_delay_free_loop_and_no_filter():
+    v = case_frequency(load_case("case1", ["plant.delay=0.0", "predictor.kind='none'"]),
+                       points=200)
+    assert list(v.loops) == ["delay-free"]
+    assert v.filter is None and pb.plot_filter(v) is None
+
+
+def test_bode_command_writes_figures_and_json(capsys, tmp_path):
+    code, out, err = _run(capsys, "bode", "case4", "--out", str(tmp_path), "--json", "--svg",
+                          "--points", "300", "--figure", "open_loop", "--figure", "filter")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["Ts"] == pytest.approx(0.1)
+    assert set(d["loops"]) == {"delay-free", "delayed", "predictor"}
+    # python-control's phase margin of the same sampled loop, assembled from the gains
+    case = load_case("case4")
+    g = design_gains(case)
+    z = case.controller_model.zoh(0.1)
+    P = control.ss(z.Ad, z.Bd, -np.hstack([g.G, g.F]), np.zeros((1, 1)), 0.1)
+    free = d["loops"]["delay-free"]["margins"][0]
+    assert free["phase_margin_deg"] == pytest.approx(control.stability_margins(P)[1], rel=1e-6)
+    names = sorted(p.rsplit("/", 1)[-1] for p in d["files"])
+    assert names == ["case4_bode_filter.png", "case4_bode_filter.svg",
+                     "case4_bode_open_loop.png", "case4_bode_open_loop.svg"]
+    assert all((tmp_path / n).stat().st_size > 5000 for n in names)
+    code, out, _ = _run(capsys, "bode", "case1", "--out", str(tmp_path), "--points", "300",
+                        "--figure", "sensitivity")
+    assert code == 0 and "unstable closed loop has no margins" in out
+    assert "case1_bode_sensitivity.png" in out
+
+
+@pytest.mark.parametrize("args, match", [
+    (("case1", "--set", "plant.delay=0", "--loop", "predictor"), "has no predictor loop"),
+    (("case1", "--loop", "bogus"), "unknown loop 'bogus'"),
+    (("case1", "--figure", "nyquist"), "unknown --figure 'nyquist'"),
+    (("case1", "--points", "3"), "at least 10"),
+    (("case4", "--wmax", "100"), "pi/Ts"),
+])
+def test_bode_command_bad_input_is_one_line_exit_2(capsys, tmp_path, args, match):
+    code, out, err = _run(capsys, "bode", *args, "--out", str(tmp_path))
+    assert code == 2 and out == ""
+    assert match in err and len(err.strip().splitlines()) == 1, err
