@@ -128,10 +128,40 @@ def delayed_loop_roots(
     A1 = np.zeros((2 * n, 2 * n))
     A1[n:, :n] = Minv @ system.B @ G
     A1[n:, n:] = Minv @ system.B @ F
-    N = nodes if nodes is not None else int(min(120, max(30, 12 * delay * _freq_scale(system))))
+    if nodes is not None:
+        return _refined(system, F, G, delay, A0, A1, nodes, count, tol)
+    # the collocation only supplies starting points for Newton: start small and double the
+    # nodes until two levels refine to the same ``count`` rightmost roots (the largest level,
+    # the node count used alone before, bounds the work)
+    top = int(min(120, max(30, 12 * delay * _freq_scale(system))))
+    N = min(top, _FIRST_NODES)
+    found = _refined(system, F, G, delay, A0, A1, N, count, tol)
+    while N < top:
+        N = min(top, 2 * N)
+        more = _refined(system, F, G, delay, A0, A1, N, count, tol)
+        if len(more) == count and _same(found, more):
+            return more
+        found = more
+    return found
+
+
+#: collocation nodes of the first level of :func:`delayed_loop_roots`
+_FIRST_NODES = 16
+
+
+def _same(a: list[DelayedRoot], b: list[DelayedRoot]) -> bool:
+    """Whether two lists of refined roots hold the same roots (order included)."""
+    return len(a) == len(b) and all(
+        abs(x.s - y.s) <= 1e-7 * max(1.0, abs(x.s)) for x, y in zip(a, b, strict=True))
+
+
+def _refined(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, delay: float,
+             A0: np.ndarray, A1: np.ndarray, N: int, count: int,
+             tol: float) -> list[DelayedRoot]:
+    """The rightmost ``count`` roots from ``N``-node collocation, refined by Newton."""
     _, D = _cheb(N)
     D = D * (2.0 / delay)
-    d = 2 * n
+    d = A0.shape[0]
     A = np.kron(D, np.eye(d))
     A[:d, :] = 0.0
     A[:d, :d] = A0
