@@ -135,7 +135,11 @@ def test_typed_case_is_frozen_and_its_fields_are_the_schema_keys():
                               "plant.delay_variation": {"kind": "sine"},
                               "simulation.input_disturbance": {"kind": "step"},
                               "compensation.saturation": {"upper": [1.0], "lower": [-1.0]},
-                              "compensation.backlash": {"right": [0.1]}})
+                              "compensation.backlash": {"right": [0.1]},
+                              "plant.saturation": {"upper": [1.0], "lower": [-1.0]},
+                              "plant.backlash": {"right": [0.1]},
+                              "plant.dead_zone_schedule": {"kind": "step",
+                                                           "right_end": [0.5]}})
     assert case.compensation.excitation.duration == float("inf")
     assert case.simulation.noise.seed == 0
     for path, keys in SCHEMA.items():

@@ -525,7 +525,9 @@ def predict_chain_limit_cycles(
             return complex("nan")
         return complex(np.squeeze(chain.harmonics(A, B).N))
 
-    As = np.geomspace(lo, hi, int(amplitudes))
+    # dense near the threshold, where -1/N runs off to infinity
+    thr = min(max(chain.threshold(), 0.0), lo)
+    As = thr + np.geomspace(max(lo - thr, 1e-9 * scale), hi - thr, int(amplitudes))
     Ns = np.array([N(a) for a in As])
     with np.errstate(divide="ignore", invalid="ignore"):
         C = np.where(np.abs(Ns) > 1e-12, -1.0 / Ns, np.nan)
@@ -564,7 +566,7 @@ def predict_chain_limit_cycles(
             try:
                 stable = _complex_gain_unstable(loop, N(A * (1 + 1e-4)), P) == 0
                 method = "nyquist"
-            except DesignError:
+            except (DesignError, ModelError):  # a pole on the contour: Loeb only
                 pass
         found.append(ChainLimitCycle(omega=float(w), amplitude=A, bias=balanced(A),
                                      describing_function=N(A), stable=stable, residual=res,

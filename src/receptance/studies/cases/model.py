@@ -63,6 +63,120 @@ class DeadZoneSpec:
 
 
 @dataclass(frozen=True, eq=False)
+class PlantSaturationSpec:
+    """``[plant.saturation]``: the true actuator's saturation after the dead zone (issue 14).
+
+    Attributes
+    ----------
+    upper, lower : ndarray
+        Signed limits per input, ``lower < 0 < upper``.
+    """
+
+    upper: np.ndarray
+    lower: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PlantBacklashSpec:
+    """``[plant.backlash]``: the true actuator's backlash (play operator) after the saturation.
+
+    Attributes
+    ----------
+    right : ndarray
+        Width on the pushing side per input, ``>= 0``.
+    left : ndarray or None
+        Width on the pulling side (None: ``right``).
+    initial : ndarray or None
+        The output before the first step (None: 0).
+    """
+
+    right: np.ndarray
+    left: np.ndarray | None
+    initial: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class DeadZoneScheduleSpec:
+    """``[plant.dead_zone_schedule]``: the true dead zone drifts from ``[plant.dead_zone]``.
+
+    Attributes
+    ----------
+    kind : {"step", "ramp", "sinusoid", "table"}
+    time : float
+        Step time, or the ramp's start [s].
+    end_time : float or None
+        The ramp's end [s].
+    right_end, left_end : ndarray or None
+        Break points after the step / ramp. Every ``left_*`` key left out takes the
+        ``right_*`` value.
+    frequency : float or None
+        Sinusoid [Hz]; ``phase`` [rad].
+    right_amplitude, left_amplitude : ndarray or None
+        Sinusoid amplitudes (<= the mean, the ``[plant.dead_zone]`` values).
+    times : ndarray or None
+        Table times [s], strictly increasing.
+    right_table, left_table : ndarray or None
+        Table rows, one per time, one column per input.
+    """
+
+    kind: str
+    time: float
+    end_time: float | None
+    right_end: np.ndarray | None
+    left_end: np.ndarray | None
+    frequency: float | None
+    phase: float
+    right_amplitude: np.ndarray | None
+    left_amplitude: np.ndarray | None
+    times: np.ndarray | None
+    right_table: np.ndarray | None
+    left_table: np.ndarray | None
+
+    def schedule(self, right: np.ndarray, left: np.ndarray) -> Any:
+        """The drifting dead zone's schedule, starting from ``right, left``.
+
+        ``right, left`` are the ``[plant.dead_zone]`` values; the result is a
+        :class:`~receptance.control.nonlinear.actuators.DeadZoneSchedule`.
+
+        Raises
+        ------
+        CaseFileError
+            A key the kind needs is missing, or the schedule is invalid.
+        """
+        # imported here: the control floor's nonlinear package loads scipy
+        from receptance.control.nonlinear.actuators import DeadZoneSchedule
+
+        def need(key: str) -> Any:
+            value = getattr(self, key)
+            if value is None:
+                raise CaseFileError(f"key 'plant.dead_zone_schedule.{key}': required for kind "
+                                    f"'{self.kind}'")
+            return value
+
+        try:
+            if self.kind == "step":
+                r1 = need("right_end")
+                l1 = r1 if self.left_end is None else self.left_end
+                return DeadZoneSchedule.step(self.time, right, r1, left, l1)
+            if self.kind == "ramp":
+                r1 = need("right_end")
+                l1 = r1 if self.left_end is None else self.left_end
+                return DeadZoneSchedule.ramp(self.time, need("end_time"), right, r1, left, l1)
+            if self.kind == "sinusoid":
+                ra = need("right_amplitude")
+                la = ra if self.left_amplitude is None else self.left_amplitude
+                return DeadZoneSchedule.sinusoid(need("frequency"), right, ra, left, la,
+                                                 phase=self.phase)
+            rt = need("right_table")
+            lt = rt if self.left_table is None else self.left_table
+            return DeadZoneSchedule.table(need("times"), rt, lt)
+        except ReceptanceError as exc:
+            if isinstance(exc, CaseFileError):
+                raise
+            raise CaseFileError(f"[plant.dead_zone_schedule]: {exc}") from None
+
+
+@dataclass(frozen=True, eq=False)
 class DelayVariationSpec:
     """``[plant.delay_variation]``: a true delay that varies in time (issue 15).
 
@@ -175,6 +289,26 @@ class PlantSpec:
     frf_symmetric: bool
     dead_zone: DeadZoneSpec | None
     delay_variation: DelayVariationSpec | None = None
+    saturation: PlantSaturationSpec | None = None
+    backlash: PlantBacklashSpec | None = None
+    dead_zone_schedule: DeadZoneScheduleSpec | None = None
+
+    def actuator_kwargs(self) -> dict[str, Any]:
+        """The actuator keywords of :class:`~receptance.simulation.simulate.TruePlant`.
+
+        ``saturation``, ``backlash``, ``deadzone_schedule``: only those given (issue 14).
+        """
+        kw: dict[str, Any] = {}
+        if self.saturation is not None:
+            kw["saturation"] = (self.saturation.upper, self.saturation.lower)
+        if self.backlash is not None:
+            b = self.backlash
+            kw["backlash"] = (b.right, b.right if b.left is None else b.left,
+                              0.0 if b.initial is None else b.initial)
+        if self.dead_zone_schedule is not None and self.dead_zone is not None:
+            kw["deadzone_schedule"] = self.dead_zone_schedule.schedule(self.dead_zone.right,
+                                                                       self.dead_zone.left)
+        return kw
 
 
 @dataclass(frozen=True, eq=False)
@@ -416,6 +550,9 @@ SPECS: dict[str, type] = {
     "simulation.noise": SensorNoiseSpec,
     "simulation.model_error": ModelErrorSpec,
     "plant.delay_variation": DelayVariationSpec,
+    "plant.saturation": PlantSaturationSpec,
+    "plant.backlash": PlantBacklashSpec,
+    "plant.dead_zone_schedule": DeadZoneScheduleSpec,
     "simulation.input_disturbance": InputDisturbanceSpec,
 }
 
@@ -790,6 +927,7 @@ def _check_consistency(case: Case) -> None:
         if value <= 0:
             raise CaseFileError(f"key 'simulation.{key}': must be > 0, got {value}")
     _check_delay_and_disturbance(case, m)
+    _check_actuator(case, m)
     ratio = float(s.t_final) / float(s.step)
     whole = round(ratio)
     if whole < 1 or abs(ratio - whole) > 1e-9 * max(1.0, ratio):
@@ -868,3 +1006,37 @@ def _check_delay_and_disturbance(case: Case, m: int) -> None:
             dist.disturbance()
         except SimulationError as exc:
             raise CaseFileError(f"[simulation.input_disturbance]: {exc}") from None
+
+
+def _check_actuator(case: Case, m: int) -> None:
+    """``[plant.saturation]``, ``[plant.backlash]``, ``[plant.dead_zone_schedule]`` (issue 14)."""
+    p = case.plant
+    if p.saturation is not None:
+        for key in ("upper", "lower"):
+            _need_len(f"plant.saturation.{key}", getattr(p.saturation, key), m, "input")
+        up, lo = np.asarray(p.saturation.upper), np.asarray(p.saturation.lower)
+        if np.any(up <= 0) or np.any(lo >= 0):
+            raise CaseFileError("[plant.saturation]: the limits are signed and must bracket "
+                                f"zero (lower < 0 < upper), got upper={up.tolist()}, "
+                                f"lower={lo.tolist()}")
+    if p.backlash is not None:
+        for key in ("right", "left", "initial"):
+            _need_len(f"plant.backlash.{key}", getattr(p.backlash, key), m, "input")
+        for key in ("right", "left"):
+            w = getattr(p.backlash, key)
+            if w is not None and np.any(np.asarray(w) < 0):
+                raise CaseFileError(f"key 'plant.backlash.{key}': widths are magnitudes >= 0, "
+                                    f"got {np.asarray(w).tolist()}")
+    sch = p.dead_zone_schedule
+    if sch is not None:
+        if p.dead_zone is None:
+            raise CaseFileError("[plant.dead_zone_schedule] drifts from [plant.dead_zone]: give "
+                                "[plant.dead_zone] (the break points at t = 0) too")
+        for key in ("right_end", "left_end", "right_amplitude", "left_amplitude"):
+            _need_len(f"plant.dead_zone_schedule.{key}", getattr(sch, key), m, "input")
+        for key in ("right_table", "left_table"):
+            tab = getattr(sch, key)
+            if tab is not None and tab.shape[1] != m:
+                raise CaseFileError(f"key 'plant.dead_zone_schedule.{key}': rows of {m} values "
+                                    f"(one per input), got {tab.shape[1]}")
+        sch.schedule(p.dead_zone.right, p.dead_zone.left)

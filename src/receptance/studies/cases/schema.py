@@ -54,6 +54,31 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "right": ("vector", _REQ, None),
         "left": ("vector", _REQ, None),
     },
+    # issue 14: the true actuator beyond the dead zone, in series: dead zone -> saturation
+    # -> backlash (docs/case-files.md, docs/nonlinearities.md)
+    "plant.saturation": {
+        "upper": ("vector", _REQ, None),
+        "lower": ("vector", _REQ, None),
+    },
+    "plant.backlash": {
+        "right": ("vector", _REQ, None),
+        "left": ("vector", _OPT, None),
+        "initial": ("vector", _OPT, None),
+    },
+    "plant.dead_zone_schedule": {
+        "kind": (("enum", ("step", "ramp", "sinusoid", "table")), _REQ, None),
+        "time": ("float", _OPT, 0.0),
+        "end_time": ("float", _OPT, None),
+        "right_end": ("vector", _OPT, None),
+        "left_end": ("vector", _OPT, None),
+        "frequency": ("float", _OPT, None),
+        "phase": ("float", _OPT, 0.0),
+        "right_amplitude": ("vector", _OPT, None),
+        "left_amplitude": ("vector", _OPT, None),
+        "times": ("vector", _OPT, None),
+        "right_table": ("matrix", _OPT, None),
+        "left_table": ("matrix", _OPT, None),
+    },
     "plant.delay_variation": {
         "kind": (("enum", ("constant", "step", "ramp", "sine", "jitter", "table")), _REQ, None),
         "amplitude": ("float", _OPT, 0.0),
@@ -149,7 +174,8 @@ SUBTABLES = tuple(k for k in SCHEMA if k)
 #: has its defaults when absent.
 OPTIONAL_TABLES = ("plant.dead_zone", "compensation.excitation", "simulation.noise",
                    "plant.delay_variation", "simulation.input_disturbance",
-                   "compensation.saturation", "compensation.backlash")
+                   "compensation.saturation", "compensation.backlash",
+                   "plant.saturation", "plant.backlash", "plant.dead_zone_schedule")
 
 
 def kind_name(kind: Any) -> str:
