@@ -37,6 +37,7 @@ __all__ = [
     "CaseRun",
     "RunSummary",
     "draw_study",
+    "metric_units",
     "run_cases",
 ]
 
@@ -166,6 +167,42 @@ class RunSummary:
         return (f"{len(self.cases)} case(s), {self.studies} studies{errs}, "
                 f"{len(self.figures)} figures in {self.wall_time:.1f} s"
                 f"{' (quick)' if self.quick else ''}{printed}; report: {self.report}")
+
+
+def metric_units(case: Case) -> dict[str, str]:
+    """The unit of every metric ``summary.json`` holds for ``case`` (its ``units`` entry).
+
+    Parameters
+    ----------
+    case : Case
+        A built-in case (its own units), an SI case (m, N) or one whose ``plant.units`` is
+        free text (then the displacement and force units are that text's).
+
+    Returns
+    -------
+    dict of str to str
+        Keys are the metric names of :meth:`receptance.simulation.result.Result.metrics`
+        and the studies' times; ``x`` is a displacement, ``v`` a force (or torque) unit.
+        Where the DOFs differ in unit (Test case IV: in and rad), the maxima over DOFs say
+        so instead of naming one unit.
+    """
+    u = case_units(case)
+    dofs = list(dict.fromkeys(d for d in u.dof if d))
+    if len(dofs) == 1 and all(u.dof):
+        x = dofs[0]
+    elif dofs:
+        x = f"per DOF ({', '.join(u.dof)}): a maximum over DOFs of mixed units"
+    else:
+        x = u.note or "the case's displacement unit"
+    v = u.control or u.note or "the case's force unit"
+    return {
+        "max_abs_x_last10": x, "rms_x_last10": x, "peak_abs_x": x,
+        "control_effort": f"({v})^2 s",
+        "final_estimates": v, "estimate_errors": v, "true_right": v, "true_left": v,
+        "v_oscillation.amplitude": v, "v_oscillation.mean": v, "v_oscillation.omega": "rad/s",
+        "time_to_2pct": "s", "settling_time_5pct": "s", "diverged_at": "s", "t_final": "s",
+        "horizon": "s", "wall_time_s": "s", "delay_steps": "base steps h",
+    }
 
 
 def _folder(name: str, taken: set[str]) -> str:
@@ -406,6 +443,7 @@ def run_cases(
     runs: list[CaseRun] = []
     figures: list[Path] = []
     errors: list[str] = []
+    units = {folder: metric_units(case) for case, folder, _ in plan}
     try:
         for case, folder, studies in plan:
             try:
@@ -460,7 +498,8 @@ def run_cases(
         "quick": quick,
         "wall_time_s": wall,
         "errors": errors,
-        "cases": {cr.folder: {"summary": cr.summary, "errors": cr.errors,
+        "cases": {cr.folder: {"units": units[cr.folder], "summary": cr.summary,
+                              "errors": cr.errors,
                               "studies": {k: v.to_dict(out) for k, v in cr.studies.items()}}
                   for cr in runs},
     }

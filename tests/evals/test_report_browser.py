@@ -53,13 +53,18 @@ def test_a_broken_report_is_caught(tmp_path, browser):
     assert any("undefined_function" in m for m in found["console"])
 
 
-def test_the_report_of_a_run_in_chromium(tmp_path, browser):
-    """What ``receptance run`` writes (a user case, quick): figures, navigation, errata page."""
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """What ``receptance run`` writes for a user case (quick, 4 s)."""
     from receptance.pipeline import run_cases
     from tests.unit.studies.test_study_units import _user_case
 
-    run = run_cases([_user_case(tmp_path, t_final=4.0)], tmp_path / "out", quick=True,
-                    progress=False)
+    root = tmp_path_factory.mktemp("run")
+    return run_cases([_user_case(root, t_final=4.0)], root / "out", quick=True, progress=False)
+
+
+def test_the_report_of_a_run_in_chromium(run, browser):
+    """The report of a run: every figure decodes, navigation and the errata page resolve."""
     pngs = [p for p in run.figures if p.suffix == ".png"]
     shot = ARTIFACTS / "report.png"
     found = check_report(run.report, shot, browser=browser)
@@ -67,3 +72,25 @@ def test_the_report_of_a_run_in_chromium(tmp_path, browser):
     assert found["counts"]["pages"] == 2  # the report and errata.html
     assert found["counts"]["images"] == len(pngs) > 0
     assert shot.is_file()
+
+
+def test_every_number_of_the_summary_has_a_unit(run):
+    """summary.json: each case's ``units`` names the unit of every numeric metric it holds."""
+    import json
+
+    data = json.loads(run.summary.read_text(encoding="utf-8"))
+    (entry,) = data["cases"].values()
+    units = entry["units"]
+    seen = set()
+    for study in entry["studies"].values():
+        assert "horizon" in study and "wall_time_s" in study
+        for sc in study["scenarios"]:
+            for key, value in sc["metrics"].items():
+                if key in ("diverged", "batch", "estimates"):
+                    continue  # flags, counts and words
+                if key == "v_oscillation":
+                    seen |= {f"v_oscillation.{k}" for osc in value for k in osc}
+                else:
+                    seen.add(key)
+    assert len(seen) > 10 and seen <= set(units)
+    assert units["settling_time_5pct"] == "s" and units["max_abs_x_last10"] == "m"  # SI

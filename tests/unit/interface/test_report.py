@@ -133,3 +133,17 @@ def test_report_links_errata_colours_marks_and_navigates(tmp_path):
     for code in ("E1", "E43", "N1", "N8"):
         assert f'<tr id="{code}">' in errata
     assert 'href="report.html"' in errata
+
+
+def test_metric_units_follow_the_case(tmp_path):
+    from receptance.pipeline import metric_units
+    from receptance.studies.cases import load_case
+    from tests.unit.studies.test_study_units import _user_case
+
+    c3, c4 = metric_units(load_case("case3")), metric_units(load_case("case4"))
+    assert c3["max_abs_x_last10"] == "rad" and c3["final_estimates"] == "N·m"
+    assert c3["control_effort"] == "(N·m)^2 s" and c3["settling_time_5pct"] == "s"
+    assert c4["max_abs_x_last10"].startswith("per DOF (in, rad")  # mixed: no single unit
+    assert c4["v_oscillation.amplitude"] == "pdl"
+    mine = metric_units(load_case(_user_case(tmp_path, units="mm and kN")))
+    assert mine["rms_x_last10"] == mine["true_left"] == "mm and kN"
