@@ -23,3 +23,21 @@ def test_the_readme_shows_the_report_screenshot():
     shot = ROOT / "docs" / "img" / "report.png"
     assert "](docs/img/report.png)" in (ROOT / "README.md").read_text(encoding="utf-8")
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_package_index_gets_no_relative_link():
+    """The description the wheel carries (pyproject's fancy-pypi-readme substitutions)."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10: the dependency tomli
+        import tomli as tomllib
+
+    hook = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
+        "tool"]["hatch"]["metadata"]["hooks"]["fancy-pypi-readme"]
+    assert [f["path"] for f in hook["fragments"]] == ["README.md"]
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    for sub in hook["substitutions"]:
+        text = re.sub(sub["pattern"], sub["replacement"], text)
+    assert re.findall(r"\]\((?![a-z]+:)[^)]*\)", text) == []
+    # what the links named is still there, as paths of the source distribution
+    assert "`docs/errata.md`" in text and "`docs/img/report.png` in the source" in text
