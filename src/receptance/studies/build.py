@@ -55,6 +55,7 @@ BATCH_KEYS = (
     "plant.delay_variation.frequency",
     "plant.delay_variation.seed",
     "simulation.input_disturbance.frequency",
+    "simulation.input_disturbance.amplitude",
 )
 
 
@@ -211,8 +212,10 @@ def _input_disturbance(case: Case, o: dict[str, Any], batch: int) -> Any:
     if dist is None:
         return None
     w = dist.disturbance()
-    if "simulation.input_disturbance.frequency" in o:
-        w = dataclasses.replace(w, frequency=o["simulation.input_disturbance.frequency"])
+    per = {k: o[f"simulation.input_disturbance.{k}"] for k in ("frequency", "amplitude")
+           if f"simulation.input_disturbance.{k}" in o}
+    if per:
+        w = dataclasses.replace(w, **per)
     return w.force(case.system.B, batch)
 
 
@@ -225,7 +228,8 @@ def _overrides(case: Case, batch_overrides: dict[str, Any] | None) -> tuple[dict
                 f"batch override {key!r} is not supported; use one of {', '.join(BATCH_KEYS)}"
             )
         a = np.asarray(value, dtype=float)
-        vector_key = key.endswith(("right", "left", "x0", "xdot0"))
+        vector_key = (key.endswith(("right", "left", "x0", "xdot0"))
+                      or key == "simulation.input_disturbance.amplitude")
         if vector_key and a.ndim == 1:
             a = a[:, None]
         if a.ndim == 0:
