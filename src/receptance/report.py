@@ -244,7 +244,11 @@ nav ul ul, nav ul.studies { columns: 2; } .note { color: #555; font-size: .9em; 
 td.agree { background: #dff3df; color: #064; font-weight: 600; }
 td.explained { background: #fdf1d6; color: #7a4a00; font-weight: 600; }
 td.differ { background: #f9dcdc; color: #a00; font-weight: 600; }
-td.text { text-align: left; } td.agree, td.explained, td.differ { text-align: center; }
+td.text { text-align: left; }
+table.errata td, table.errata th { text-align: left; vertical-align: top; }
+table.errata td:last-child { overflow-wrap: anywhere; font-size: .85em; max-width: 24em; }
+table.errata td:nth-child(3), table.errata td:nth-child(4) { max-width: 30em; }
+tr:target { background: #fff3b0; outline: 2px solid #e0b000; } td.agree, td.explained, td.differ { text-align: center; }
 nav { background: #f6f6fa; border: 1px solid #dde; padding: .4em 1em; margin: 1em 0; }
 nav h2 { border: 0; margin: .4em 0 .2em; font-size: 1.05em; }
 nav li li { font-size: .92em; } a.top { font-size: .8em; font-weight: normal; margin-left: .6em; }
@@ -445,7 +449,8 @@ def render_errata(report: str = "report.html") -> str:
             if group is not None:
                 parts.append("</table>")
             group = e.group
-            parts.append(f"<h2>{html.escape(group)}</h2><table><tr><th>code</th><th>where</th>"
+            parts.append(f'<h2>{html.escape(group)}</h2><table class="errata"><tr><th>code</th>'
+                         "<th>where</th>"
                          "<th>printed</th><th>what receptance computes</th><th>sev.</th>"
                          "<th>test</th></tr>")
         parts.append(f'<tr id="{html.escape(e.code)}"><td>{html.escape(e.code)}</td>'
