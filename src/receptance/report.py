@@ -248,7 +248,8 @@ td.text { text-align: left; }
 table.errata td, table.errata th { text-align: left; vertical-align: top; }
 table.errata td:last-child { overflow-wrap: anywhere; font-size: .85em; max-width: 24em; }
 table.errata td:nth-child(3), table.errata td:nth-child(4) { max-width: 30em; }
-tr:target { background: #fff3b0; outline: 2px solid #e0b000; } td.agree, td.explained, td.differ { text-align: center; }
+tr:target { background: #fff3b0; outline: 2px solid #e0b000; }
+td.agree, td.explained, td.differ { text-align: center; }
 nav { background: #f6f6fa; border: 1px solid #dde; padding: .4em 1em; margin: 1em 0; }
 nav h2 { border: 0; margin: .4em 0 .2em; font-size: 1.05em; }
 nav li li { font-size: .92em; } a.top { font-size: .8em; font-weight: normal; margin-left: .6em; }
