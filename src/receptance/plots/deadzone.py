@@ -21,6 +21,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from receptance.control.nonlinear import DeadZone, LimitCycleAnalysis, describing_function
+from receptance.plots.style import DPI, finish, styled
 
 __all__ = ["plot_describing_function", "plot_limit_cycles", "plot_nyquist"]
 
@@ -37,7 +38,8 @@ def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Ax
 
 def _save(fig: Figure, path: str | PathLike[str] | None) -> None:
     if path is not None:
-        fig.savefig(path, dpi=120, format="png")
+        finish(fig)  # the file gets the finished figure (styled finishes it after return)
+        fig.savefig(path, dpi=DPI, format="png")
 
 
 def _view(analysis: LimitCycleAnalysis) -> float:
@@ -47,6 +49,7 @@ def _view(analysis: LimitCycleAnalysis) -> float:
     return 1.3 * max([2.0, *pts])
 
 
+@styled
 def plot_nyquist(
     analysis: LimitCycleAnalysis,
     *,
@@ -122,6 +125,7 @@ def plot_nyquist(
     return fig
 
 
+@styled
 def plot_describing_function(
     analysis: LimitCycleAnalysis,
     *,
@@ -170,9 +174,13 @@ def plot_describing_function(
             f"A = {lc.amplitude:.4g}, N = {lc.describing_function:.4g}{bias}\n"
             f"($\\omega$ = {lc.omega:.4g} rad/s)",
             xy=(lc.amplitude, lc.describing_function),
-            xytext=(12, -30 - 30 * i),
+            # above and left of the point: below it the text would cross the axis (Fig. 4.41)
+            xytext=(-10, 14 + 34 * i),
             textcoords="offset points",
+            ha="right",
+            va="bottom",
             fontsize=8,
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.85},
         )
     unit = f" [{amplitude_unit}]" if amplitude_unit else ""
     ax.set_xlabel(f"amplitude A of the dead-zone input v{unit}")
@@ -186,6 +194,7 @@ def plot_describing_function(
     return fig
 
 
+@styled
 def plot_limit_cycles(
     analysis: LimitCycleAnalysis,
     *,

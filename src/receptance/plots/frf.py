@@ -12,11 +12,14 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
+from receptance.control.frequency import unwrapped_phase
 from receptance.errors import DataError
 from receptance.models.frf.data import from_receptance
 from receptance.models.frf.identify import FREQ_UNITS, FRFData, ModalFit, ModalModel, NoiseStudy
 from receptance.models.frf.lscf import StabilisationDiagram
+from receptance.plots.style import styled
 
 __all__ = ["plot_fit", "plot_noise_study", "plot_stabilisation"]
 
@@ -32,6 +35,7 @@ def _labels(data: FRFData) -> list[int]:
     return dofs if dofs is not None else list(range(1, data.m + 1))
 
 
+@styled
 def plot_fit(
     fit: ModalFit | FRFData,
     model: ModalModel | None = None,
@@ -80,8 +84,12 @@ def plot_fit(
         name = f"H{i + 1}_{labels[j]}"
         ax_mag.semilogy(x, np.abs(meas[:, i, j]), ".", ms=2, color=color, alpha=0.4)
         ax_mag.semilogy(x, np.abs(fitted[:, i, j]), "-", lw=1.2, color=color, label=name)
-        ax_ph.plot(x, np.degrees(np.angle(meas[:, i, j])), ".", ms=2, color=color, alpha=0.4)
-        ax_ph.plot(x, np.degrees(np.angle(fitted[:, i, j])), "-", lw=1.2, color=color)
+        # unwrapped phase (no jumps of 360 degrees); each measured point is drawn beside the
+        # model, at the model's phase plus their difference in (-180, 180]
+        fit_ph = unwrapped_phase(fitted[:, i, j])
+        meas_ph = fit_ph + np.degrees(np.angle(meas[:, i, j] / fitted[:, i, j]))
+        ax_ph.plot(x, meas_ph, ".", ms=2, color=color, alpha=0.4)
+        ax_ph.plot(x, fit_ph, "-", lw=1.2, color=color)
     for lam in mdl.poles:
         for ax in (ax_mag, ax_ph):
             ax.axvline(abs(lam) / FREQ_UNITS[freq_unit], color="0.7", lw=0.6, ls="--")
@@ -89,13 +97,14 @@ def plot_fit(
     ax_mag.set_title("measured (dots) and identified modal model (lines)")
     ax_mag.legend(fontsize="small", ncols=max(1, math.ceil(len(chans) / 5)))
     ax_ph.set_ylabel("phase [deg]")
-    ax_ph.set_yticks([-180, -90, 0, 90, 180])
+    ax_ph.yaxis.set_major_locator(MaxNLocator(nbins=7, steps=[1, 4.5, 9]))
     ax_ph.set_xlabel(f"frequency [{freq_unit}]")
     for ax in (ax_mag, ax_ph):
         ax.grid(True, which="both", alpha=0.3)
     return fig
 
 
+@styled
 def plot_stabilisation(
     diagram: StabilisationDiagram | ModalFit,
     data: FRFData | None = None,
@@ -155,6 +164,7 @@ def plot_stabilisation(
     return fig
 
 
+@styled
 def plot_noise_study(study: NoiseStudy, *, limit: float | None = 0.02) -> Figure:
     """Errors against noise level (log-log): median over trials (line) and worst (marks).
 

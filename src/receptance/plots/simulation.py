@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from receptance.plots.style import DPI, styled
 from receptance.simulation.result import Result
 
 __all__ = ["FIGURES", "SIGNALS", "plot_result", "plot_run", "save_run"]
@@ -62,6 +63,7 @@ def _scenarios(result: Result, scenario: int | Sequence[int] | None) -> list[int
     return [b % result.batch for b in chosen]
 
 
+@styled
 def plot_result(
     result: Result,
     signals: Sequence[str] = ("x", "xdot", "control"),
@@ -171,6 +173,7 @@ def plot_result(
     return fig
 
 
+@styled
 def plot_run(
     result: Result,
     scenario: int = 0,
@@ -270,7 +273,7 @@ def save_run(
     figs = plot_run(result, scenario, dof_units=dof_units, input_units=input_units)
     for name, fig in figs.items():
         p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
+        fig.savefig(p, dpi=DPI)
         plt.close(fig)
         written.append(p)
     return written

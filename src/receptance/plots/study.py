@@ -42,6 +42,7 @@ from receptance.plots.registry import (
     figure_kind,
     get_figure_kind,
 )
+from receptance.plots.style import DPI, WIDTH, styled
 from receptance.simulation.result import Result
 from receptance.studies.units import Units
 
@@ -67,7 +68,10 @@ __all__ = [
 
 _LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 _STYLES = ("-", "--", "-.", ":")
-_WIDTH = 7.4  # inches; 100 dpi -> 740 px
+_WIDTH = WIDTH  # inches: the report shows a figure 520 px wide (plots/style.py)
+#: Panels of a row keep one y-scale only while their ranges differ by less than this factor
+#: (a stable run beside a diverged one gets its own scale).
+_SHARE_RATIO = 10.0
 
 
 def _br(unit: str) -> str:
@@ -99,18 +103,36 @@ def _mark_divergence(ax: Axes, r: Result) -> None:
                     xycoords="axes fraction", color="red", fontsize=8, va="top")
 
 
+def _share_y(axes: Sequence[Axes]) -> bool:
+    """One y-range for ``axes`` when their own ranges are alike (within :data:`_SHARE_RATIO`).
+
+    Returns
+    -------
+    bool
+        Whether the range was shared; otherwise each panel keeps its own scale.
+    """
+    lims = [ax.get_ylim() for ax in axes]
+    spans = [hi - lo for lo, hi in lims]
+    if len(axes) < 2 or min(spans) <= 0 or max(spans) / min(spans) > _SHARE_RATIO:
+        return False
+    lo, hi = min(lo for lo, _ in lims), max(hi for _, hi in lims)
+    for ax in axes:
+        ax.set_ylim(lo, hi)
+    return True
+
+
 def _finish(fig: Figure, title: str, units: Units | None) -> Figure:
     if title:
         fig.suptitle(title, fontsize=11)
     if units is not None and units.note:
-        fig.text(0.01, 0.003, f"units: {units.note}", fontsize=7, color="0.35")
+        fig.text(0.01, 0.004, f"units: {units.note}", fontsize=7, color="0.35", va="bottom")
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
     return fig
 
 
 def _grid(rows: int, cols: int, height: float = 2.5) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=(_WIDTH if cols == 1 else max(_WIDTH, 4.2 * cols), 0.7 + height * rows),
+    fig = Figure(figsize=(_WIDTH if cols <= 2 else 3.6 * cols, 0.7 + height * rows),
                  layout="constrained")
     axes = np.atleast_2d(np.asarray(fig.subplots(rows, cols, squeeze=False, sharex="col")))
     return fig, axes
@@ -127,6 +149,7 @@ def _series(r: Result, signal: str) -> np.ndarray:
     return getattr(r, signal)[:, 0, :]
 
 
+@styled
 def plot_time_comparison(
     results: Sequence[Result],
     labels: Sequence[str],
@@ -187,13 +210,11 @@ def plot_time_comparison(
                 ax.set_xlabel("t [s]")
             ax.legend(loc="upper right", fontsize=7, ncol=2 if layout == "overlay" else 1)
         if layout == "panels" and len(results) > 1:
-            lo = min(ax.get_ylim()[0] for ax in axes[row])
-            hi = max(ax.get_ylim()[1] for ax in axes[row])
-            for ax in axes[row]:
-                ax.set_ylim(lo, hi)
+            _share_y(axes[row])
     return _finish(fig, title, units)
 
 
+@styled
 def plot_phase_portrait(
     results: Sequence[Result],
     labels: Sequence[str],
@@ -219,8 +240,13 @@ def plot_phase_portrait(
     _check(results, labels)
     units = units or Units()
     n = results[0].n
-    fig = Figure(figsize=(max(_WIDTH, 3.8 * n), 4.0), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, n))
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(_WIDTH, 0.6 + 3.6 * rows), layout="constrained")
+    grid = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
+    for ax in grid[n:]:
+        ax.remove()
+    axes = grid[:n]
     for i, ax in enumerate(axes):
         for k, (r, lab) in enumerate(zip(results, labels, strict=True)):
             ok = _valid(r)
@@ -235,6 +261,7 @@ def plot_phase_portrait(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_control_effort(
     results: Sequence[Result],
     labels: Sequence[str],
@@ -280,6 +307,7 @@ def plot_control_effort(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_estimates(
     results: Sequence[Result],
     labels: Sequence[str],
@@ -328,6 +356,7 @@ def plot_estimates(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_omega(
     results: Sequence[Result],
     labels: Sequence[str],
@@ -373,6 +402,7 @@ def _control_panel(ax: Any, r: Result, ok: np.ndarray, units: Units, tag: str) -
     ax.legend(loc="upper right", fontsize=7)
 
 
+@styled
 def plot_response_and_control(
     result: Result,
     label: str = "",
@@ -411,6 +441,7 @@ def plot_response_and_control(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_control_and_omega(
     result: Result,
     label: str = "",
@@ -449,6 +480,7 @@ def plot_control_and_omega(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_noise(
     t: np.ndarray,
     noise: np.ndarray,
@@ -488,6 +520,7 @@ def plot_noise(
     return _finish(fig, title, units)
 
 
+@styled
 def plot_nyquist_pair(analyses: Sequence[Any], *, title: str = "") -> Figure:
     """Nyquist diagrams with ``-1/N(A)`` of several loops side by side (Fig. 4.40).
 
@@ -503,8 +536,9 @@ def plot_nyquist_pair(analyses: Sequence[Any], *, title: str = "") -> Figure:
     """
     from receptance.plots.deadzone import plot_nyquist
 
-    fig = Figure(figsize=(6.2 * len(analyses), 5.2), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(analyses)))
+    # one above the other: side by side they would show at half the report's width
+    fig = Figure(figsize=(_WIDTH, 0.6 + 4.6 * len(analyses)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(analyses), 1))
     for ax, a in zip(axes, analyses, strict=False):
         plot_nyquist(a, ax=ax)
     if title:
@@ -517,6 +551,7 @@ def _limit_cycle_amplitude(analysis: Any) -> float | None:
     return float(stable[0].amplitude) if stable else None
 
 
+@styled
 def plot_limit_cycle_run(
     result: Result,
     analyses: Sequence[Any],
@@ -547,8 +582,8 @@ def plot_limit_cycle_run(
     from receptance.plots.deadzone import plot_describing_function
 
     units = units or Units()
-    fig = Figure(figsize=(12.0, 4.6), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = Figure(figsize=(_WIDTH, 8.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1)
     r = result
     ok = _valid(r)
     ax1.plot(r.t[ok], r.v[ok, 0, 0], color="C0", lw=0.9, label="v (simulated)")
@@ -571,7 +606,7 @@ def plot_limit_cycle_run(
 
 
 def save_figure(
-    fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png",), dpi: int = 100
+    fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png",), dpi: int = DPI
 ) -> list[Path]:
     """Write ``fig`` as ``path`` with each suffix in ``formats`` (``"png"``, ``"svg"``).
 
@@ -596,11 +631,36 @@ def save_figure(
         if fmt not in ("png", "svg", "pdf"):
             raise ValueError(f"figure format must be png, svg or pdf, got {fmt!r}")
         p = base.with_suffix(f".{fmt}")
-        # fast PNG compression: the default level costs a quarter of the drawing time
-        extra = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
-        fig.savefig(p, format=fmt, dpi=dpi, **extra)
+        if fmt == "png":
+            _write_png(fig, p, dpi)
+        else:
+            fig.savefig(p, format=fmt, dpi=dpi)
         out.append(p)
     return out
+
+
+def _write_png(fig: Figure, path: Path, dpi: float) -> None:
+    """Draw ``fig`` once (layout and pixels in one pass) and write the pixels as PNG.
+
+    ``savefig`` draws a figure with a layout engine twice (a layout pass, then the pixels;
+    measured: a sixth of the drawing time of ``receptance run``); after this draw the
+    layout stays fixed (the engine is set to ``"none"``), so another format saved next is
+    also drawn once, in the same layout.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.image import imsave
+
+    canvas = FigureCanvasAgg(fig)
+    before = fig.dpi
+    fig.dpi = dpi
+    try:
+        canvas.draw()
+        # fast PNG compression: the default level costs a quarter of the drawing time
+        imsave(path, np.asarray(canvas.buffer_rgba()), format="png", dpi=dpi,
+               pil_kwargs={"compress_level": 1})
+    finally:
+        fig.dpi = before
+    fig.set_layout_engine("none")
 
 
 # ------------------------------------------------------------------ figure kinds

@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 import matplotlib
 from matplotlib.figure import Figure
-from matplotlib.text import Text
+from matplotlib.text import Annotation, Text
 
 __all__ = [
     "DPI",
@@ -93,13 +93,17 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def styled(func: F) -> F:
-    """Decorator: draw inside :data:`RC`, then :func:`finish` the returned figure."""
+    """Decorator: draw inside :data:`RC`, then :func:`finish` the returned figure.
+
+    A call that draws into the caller's axes (``ax=`` given) leaves the caller's figure as
+    it is: only the artists it adds get the style.
+    """
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         with matplotlib.rc_context(RC):
             fig = func(*args, **kwargs)
-            if isinstance(fig, Figure):
+            if isinstance(fig, Figure) and kwargs.get("ax") is None:
                 finish(fig)
         return fig
 
@@ -110,7 +114,9 @@ def clipped_texts(fig: Figure, tol: float = 1.0) -> list[str]:
     """The visible texts of ``fig`` whose drawn extent leaves the canvas (``tol`` pixels).
 
     Every text artist is measured, and every axes with its drawn tick labels (tick labels
-    outside the view are not drawn, so they are measured through the axes' tight box).
+    outside the view are not drawn, so they are measured through the axes' tight box). An
+    annotation placed in data or axes coordinates must also stay inside its axes (one that
+    crosses an axis line is half hidden by the spine and the tick labels).
 
     Returns
     -------
@@ -142,6 +148,11 @@ def clipped_texts(fig: Figure, tol: float = 1.0) -> list[str]:
         if out_of(bb):
             out.append(f"{t.get_text()!r} ({bb.x0:.0f}, {bb.y0:.0f}, {bb.x1:.0f}, {bb.y1:.0f})"
                        f" on {W:.0f} x {H:.0f}")
+        elif isinstance(t, Annotation) and t.axes is not None:
+            box = t.axes.bbox
+            if (bb.x0 < box.x0 - tol or bb.y0 < box.y0 - tol or bb.x1 > box.x1 + tol
+                    or bb.y1 > box.y1 + tol):
+                out.append(f"annotation {t.get_text()!r} crosses the edge of its axes")
     for k, ax in enumerate(fig.axes):
         if ax.get_visible() and ax.axison:
             bb = ax.get_tightbbox(renderer)

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from receptance.plots.style import DPI, finish, styled
+
 __all__ = ["histogram", "label", "marginal", "stability_map", "sweep_figures"]
 
 _LABELS = {
@@ -52,7 +54,8 @@ def label(name: str) -> str:
 def _save(fig: Figure, path: str | Path | None) -> Figure:
     if path is not None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
+        finish(fig)  # the file gets the finished figure (styled finishes it after return)
+        fig.savefig(path, dpi=DPI)
     return fig
 
 
@@ -64,6 +67,7 @@ def _edges(v: np.ndarray) -> np.ndarray:
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
+@styled
 def stability_map(
     result: Any,
     metric: str = "iae_x",
@@ -121,6 +125,7 @@ def stability_map(
     return _save(fig, path)
 
 
+@styled
 def marginal(
     result: Any, key: str, metric: str = "iae_x", *, path: str | Path | None = None
 ) -> Figure:
@@ -146,6 +151,7 @@ def marginal(
     return _save(fig, path)
 
 
+@styled
 def histogram(
     result: Any, metric: str = "iae_x", *, bins: int = 40, path: str | Path | None = None
 ) -> Figure:

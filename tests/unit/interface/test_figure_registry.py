@@ -154,3 +154,41 @@ def test_draw_study_refuses_an_unknown_kind_before_drawing(monkeypatch, tmp_path
     with pytest.raises(ValueError, match="unknown figure kind 'spectrogram'"):
         pipeline.draw_study(load_case("case1"), result, tmp_path)
     assert not list(tmp_path.iterdir())
+
+
+def test_every_study_figure_is_readable_and_no_text_leaves_the_canvas(analyses):
+    """Item 2 of issue 19: every kind rendered as the PNG writer draws it; each text at least
+    8 pt where the report shows the figure (520 px wide), none outside the canvas or, for an
+    annotation, outside its axes."""
+    from matplotlib.text import Text
+
+    from receptance.plots.style import clipped_texts, min_font
+
+    rs, labels = [_result(1), _result(2)], ["(A) one", "(B) two"]
+    t = np.linspace(0.0, 3.0, 4)
+    noise = np.arange(24, dtype=float).reshape(4, 6)
+    units = ps.Units(["m"] * 3, "N")
+    for name in sorted(KINDS):
+        fig = ps.get_figure_kind(name).draw(ps.FigureInput(
+            kind=name, results=rs, labels=labels, units=units, layout="panels",
+            title="case4 - Fig. 4.41: Dead zone without compensation: a long title in words",
+            analyses=analyses, noise=lambda: (t, noise)))
+        assert clipped_texts(fig) == [], name
+        low = min_font(fig)
+        assert low >= 8.0
+        small = [t.get_text() for t in fig.findobj(Text)
+                 if t.get_text() and t.get_visible() and t.get_fontsize() < low - 1e-9]
+        assert small == [], (name, small)
+        assert fig.get_figwidth() <= 7.0 + 1e-9, name  # one report column, no shrinking
+
+
+def test_panels_share_a_y_scale_only_when_their_ranges_are_alike():
+    calm, wild = _result(1), _result(2)
+    wild.x[:] *= 1e4  # a diverged run beside a stable one
+    fig = ps.plot_time_comparison([calm, wild], ["(A) calm", "(B) wild"], signals=("x",),
+                                  layout="panels")
+    a, b = fig.axes
+    assert np.diff(a.get_ylim())[0] < 1e-2 * np.diff(b.get_ylim())[0]  # its own scale
+    fig = ps.plot_time_comparison([calm, _result(3)], ["(A)", "(B)"], signals=("x",),
+                                  layout="panels")
+    assert fig.axes[0].get_ylim() == fig.axes[1].get_ylim()
