@@ -75,8 +75,18 @@ def case_chain(case: Case, saturation: Any = None, backlash: Any = None,
                input_index: int = 0) -> ActuatorChain:
     """The chain of input ``input_index``: the case's dead zone, then the given blocks.
 
-    ``saturation = (upper, lower)`` and ``backlash = (right, left)`` per input or scalars;
-    without them the case's ``[plant.saturation]`` / ``[plant.backlash]`` tables are used.
+    Parameters
+    ----------
+    case : Case
+    saturation : (upper, lower), optional
+        Per input or scalars; default the case's ``[plant.saturation]``.
+    backlash : (right, left), optional
+        Per input or scalars; default the case's ``[plant.backlash]``.
+    input_index : int, optional
+
+    Returns
+    -------
+    ActuatorChain
     """
     dz = case.plant.dead_zone
     sat = saturation if saturation is not None else _table(case, "saturation")
@@ -130,6 +140,13 @@ def actuated_plant(case: Case, saturation: Any = None, backlash: Any = None,
 
 def measure_cycle(t: np.ndarray, v: np.ndarray, t_from: float) -> dict[str, float]:
     """Amplitude (half peak to peak), mean and frequency (mean crossings) of ``v`` after ``t_from``.
+
+    Parameters
+    ----------
+    t, v : ndarray
+        Times [s] and the signal.
+    t_from : float
+        Start of the window measured [s].
 
     Returns
     -------
@@ -212,6 +229,7 @@ def limit_cycle_study(
         row: dict[str, Any] = {"label": label, "chain": chain, "predicted": pred.limit_cycles,
                                "best": best, "simulated": meas, "t": r.t,
                                "v": r.v[:, 0, lp.input_index], "loop": lp.name,
+                               "loop_object": lp,
                                "diverged": bool(np.any(r.diverged)),
                                "amplitude_error": float("nan"), "omega_error": float("nan")}
         if best is not None:

@@ -1,0 +1,129 @@
+"""Figures of issue 14: actuator-chain limit cycles, predicted beside simulated (floor 5).
+
+- :func:`plot_chain_limit_cycles` -- one row per chain of
+  :func:`receptance.studies.actuators.limit_cycle_study`: the harmonic-balance plane
+  (``L(j omega)`` and ``-1/N(A)``, the solutions marked) and the simulated ``v(t)`` with the
+  predicted first-harmonic amplitude;
+- :func:`plot_describing_functions` -- ``|N|`` and the phase of ``N`` against ``A``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["plot_chain_limit_cycles", "plot_describing_functions"]
+
+
+def plot_chain_limit_cycles(rows: Sequence[dict[str, Any]], *, title: str = "",
+                            window: float = 20.0) -> Figure:
+    """Predicted against simulated limit cycles of ``v``, one row of panels per chain.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        From :func:`~receptance.studies.actuators.limit_cycle_study`.
+    title : str, optional
+    window : float, optional
+        Seconds of the simulated tail shown [s].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from receptance.control.nonlinear.chains import ActuatorChain
+
+    fig = Figure(figsize=(11.0, 3.2 * max(1, len(rows))), layout="constrained")
+    axes = fig.subplots(max(1, len(rows)), 2, squeeze=False)
+    for (ax_n, ax_t), row in zip(axes, rows, strict=False):
+        chain: ActuatorChain = row["chain"]
+        best = row["best"]
+        pred = row["predicted"]
+        # the plane of harmonic balance, around the solutions
+        lo = max(chain.threshold(), 1e-6) * 1.001
+        A = lo + np.geomspace(1e-4 * lo, 50.0 * max(lo, 1.0), 400)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            N = np.array([complex(np.squeeze(chain.harmonics(a).N)) for a in A])
+            C = np.where(np.abs(N) > 1e-12, -1.0 / N, np.nan)
+        wmax = 3.0 * max([c.omega for c in pred] + [1.0])
+        loop = row.get("loop_object")
+        if loop is not None:
+            w = np.linspace(1e-3, wmax, 3000)
+            if loop.is_discrete:
+                w = w[w < np.pi / loop.Ts]
+            Lw = loop(w)
+            ax_n.plot(Lw.real, Lw.imag, lw=1.0, label=r"$L(j\omega)$")
+        ax_n.plot(C.real, C.imag, lw=1.5, ls="--", label=r"$-1/N(A)$")
+        for c in pred:
+            z = -1.0 / complex(c.describing_function)
+            ax_n.plot(z.real, z.imag, "o" if c.stable else "x", color="k", ms=6,
+                      mfc="none" if not c.stable else "k")
+        if pred:
+            zs = np.array([-1.0 / complex(c.describing_function) for c in pred])
+            span = max(2.0, 1.5 * float(np.max(np.abs(zs))))
+            ax_n.set_xlim(-span, 0.5 * span)
+            ax_n.set_ylim(-span, 0.5 * span)
+        ax_n.axhline(0.0, color="0.7", lw=0.5)
+        ax_n.axvline(0.0, color="0.7", lw=0.5)
+        ax_n.set_xlabel("Re (dimensionless)")
+        ax_n.set_ylabel("Im (dimensionless)")
+        ax_n.set_title(f"{row['label']}: harmonic balance ({row['loop']} loop)", fontsize=9)
+        ax_n.legend(fontsize=7, loc="lower left")
+        # the simulated tail
+        t, v = np.asarray(row["t"]), np.asarray(row["v"])
+        sel = t >= t[-1] - window
+        ax_t.plot(t[sel], v[sel], lw=1.0, label="simulated v")
+        meas = row["simulated"]
+        if best is not None:
+            for s in (1, -1):
+                ax_t.axhline(best.bias + s * best.amplitude, color="k", ls="--", lw=0.8,
+                             label="predicted +-A" if s == 1 else None)
+            ax_t.set_title(
+                f"predicted A = {best.amplitude:.3g}, w = {best.omega:.3g} rad/s; simulated "
+                f"A1 = {meas['first_harmonic']:.3g}, w = {meas['omega']:.3g} rad/s", fontsize=9)
+        else:
+            ax_t.set_title("no stable limit cycle predicted", fontsize=9)
+        ax_t.set_xlabel("time t (s)")
+        ax_t.set_ylabel("virtual control v (input units)")
+        ax_t.legend(fontsize=7, loc="upper right")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_describing_functions(chains: dict[str, Any], A: Any = None, *,
+                              title: str = "") -> Figure:
+    """Magnitude and phase of the describing function of each chain against ``A``.
+
+    Parameters
+    ----------
+    chains : dict
+        Label -> :class:`~receptance.control.nonlinear.chains.ActuatorChain`.
+    A : array_like, optional
+        Amplitudes (default: 0.01 to 20, geometric).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    A = np.geomspace(1e-2, 20.0, 400) if A is None else np.asarray(A, dtype=float)
+    fig = Figure(figsize=(9.0, 3.4), layout="constrained")
+    ax_m, ax_p = fig.subplots(1, 2)
+    for label, chain in chains.items():
+        N = np.array([complex(np.squeeze(chain.harmonics(a).N)) for a in A])
+        ax_m.semilogx(A, np.abs(N), label=label)
+        with np.errstate(invalid="ignore"):
+            ax_p.semilogx(A, np.where(np.abs(N) > 0, np.degrees(np.angle(N)), np.nan),
+                          label=label)
+    ax_m.set_xlabel("input amplitude A (input units)")
+    ax_m.set_ylabel("|N(A)| (dimensionless)")
+    ax_p.set_xlabel("input amplitude A (input units)")
+    ax_p.set_ylabel("phase of N(A) (deg)")
+    ax_m.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
