@@ -34,7 +34,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from receptance.errors import DesignError, SimulationError
+from receptance.errors import DesignError, SimulationError, check_memory
 
 __all__ = [
     "BacklashInverse",
@@ -435,6 +435,9 @@ class UIOEstimator:
             raise SimulationError(f"batch must be >= 1, got {batch}")
         self._r = _initial(self._r0, batch, "initial_right")
         self._l = _initial(self._l0, batch, "initial_left")
+        check_memory(24.0 * (self.d + 1) * batch * self.m, f"the estimator's history of "
+                     f"{self.d + 1} steps x {batch} scenario(s)",
+                     "shorten the delay or lengthen Ts", SimulationError)
         self._vhist = np.zeros((self.d + 1, batch, self.m))  # ring: v[k-1] ... v[k-d-1]
         if self.forgetting is not None:  # the estimates each pushed v was computed with
             self._rhist = np.zeros((self.d + 1, batch, self.m))
@@ -926,9 +929,13 @@ class BacklashInverse(_Compensation):
     def __init__(self, right: Any, left: Any = None, *, gain: Any = 0.0) -> None:
         r = np.atleast_1d(np.asarray(right, dtype=float))
         self.m = int(r.shape[-1])
+        lf = r if left is None else np.atleast_1d(np.asarray(left, dtype=float))
+        for name, a in (("right", r), ("left", lf)):
+            if np.any(a < 0):  # (NaN and shapes: _per_input's messages)
+                raise DesignError(f"the backlash {name} width must be >= 0 (the play of the "
+                                  f"gear, a magnitude); got {a.tolist()}")
         r = _per_input(r, self.m, "backlash right width", positive=False)
-        lf = r if left is None else _per_input(left, self.m, "backlash left width",
-                                               positive=False)
+        lf = _per_input(lf, self.m, "backlash left width", positive=False)
         self._setup({"right": r, "left": lf}, gain)
 
     def _extra_reset(self, batch: int) -> None:

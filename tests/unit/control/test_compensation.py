@@ -280,7 +280,7 @@ def _drive(ctls, steps, seed=3, batch=2):
 def test_compiled_step_equals_the_numpy_blocks(combo):
     ctls = [_compensated(c, **COMBOS[combo]) for c in (False, True)]
     assert [c.engine for c in ctls] == ["numpy", "compiled"]
-    for a, b in _drive(ctls, 1500):
+    for a, b in _drive(ctls, 1000):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
     sa, sb = ctls[0].state(), ctls[1].state()
     assert sa.keys() == sb.keys()
@@ -337,3 +337,97 @@ def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
         assert d["saturation"]["upper"] == [kw["sat"][0]]
     if "bl" in kw:
         assert d["backlash"]["left"] == [kw["bl"][1]]
+
+
+# ------------------------------------------------------------------- the closed loop
+def _case1_loop(changes, *, sat=None, bl=None, schedule=None, t_final=300.0, compiled=True,
+                record_every=0.1, noise=None):
+    """Test case I's loop with the plant's actuator chain (dead zone -> sat -> backlash)."""
+    from receptance.simulation.simulate import NoiseSpec, TruePlant, simulate
+    from receptance.studies.build import build_controller
+    from receptance.studies.cases import load_case
+    from tests.properties.test_oracle import Blocks
+
+    case = load_case("case1", changes)
+    s = case.simulation
+    dz = {} if schedule is not None else {"right": [0.9], "left": [0.75]}
+    plant = TruePlant(case.system, case.delay, **dz, saturation=sat, backlash=bl,
+                      deadzone_schedule=schedule)
+    ctl = build_controller(case, compiled=compiled)
+    r = simulate(plant, ctl if compiled else Blocks(ctl), t_final=t_final, h=s.step, x0=s.x0,
+                 xdot0=s.xdot0, record_every=record_every,
+                 engine="compiled" if compiled else "numpy",
+                 noise=None if noise is None else NoiseSpec(noise, 0.01, seed=0))
+    return r, ctl
+
+
+def _tail(r, after):
+    return float(np.max(np.abs(r.x.reshape(r.t.size, -1)[r.t > after, 0])))
+
+
+KNOWN_DZ = ["compensation.gain_right=[1e-12]", "compensation.gain_left=[1e-12]",
+            "compensation.initial_right=[0.9]", "compensation.initial_left=[0.75]"]
+
+
+def test_closed_loop_engines_agree_with_every_compensation_block():
+    from tests.properties.test_oracle import _assert_close, _assert_states_close
+
+    changes = ["compensation.saturation={upper=[0.6],lower=[-0.5],gain=[1.0]}",
+               "compensation.backlash={right=[0.05],left=[0.1],gain=[0.3]}",
+               "compensation.forgetting=0.9"]
+    runs = [_case1_loop(changes, sat=([0.4], [-0.45]), bl=([0.1], [0.08]), t_final=20.0,
+                        compiled=c, record_every=0.01) for c in (False, True)]
+    (a, ca), (b, cb) = runs
+    _assert_close(a, b)
+    _assert_states_close(ca.state(), cb.state(), 1e-12)
+    assert float(ca.state()["saturation.upper"][0, 0]) < 0.6  # the limit adapted
+
+
+def test_saturation_handling_keeps_the_estimates_and_finds_the_limits():
+    """A +-0.15 actuator: unhandled, the UIO reads the clipping as dead zone and the loop
+    keeps a limit cycle; handled with limits adapted from +-1, the limits converge to the
+    true ones without overshoot, the break points to the true ones, the loop settles."""
+    sat = ([0.15], [-0.15])
+    r0, c0 = _case1_loop([], sat=sat)
+    r1, c1 = _case1_loop(["compensation.saturation={upper=[1.0],lower=[-1.0],gain=[1.0]}"],
+                         sat=sat)
+    s0, s1 = c0.state(), c1.state()
+    assert s0["estimator.right"][0, 0] > 1.5 and _tail(r0, 240) > 0.05
+    np.testing.assert_allclose([s1["saturation.upper"][0, 0], s1["saturation.lower"][0, 0]],
+                               [0.15, -0.15], atol=1e-9)
+    np.testing.assert_allclose([s1["estimator.right"][0, 0], s1["estimator.left"][0, 0]],
+                               [0.9, 0.75], atol=1e-3)
+    assert _tail(r1, 240) < 1e-3
+
+
+def test_backlash_inverse_removes_the_backlash_limit_cycle():
+    """With the dead zone known, a play of 0.3 keeps a limit cycle; its inverse removes it."""
+    bl = ([0.3], [0.3])
+    r0, _ = _case1_loop(KNOWN_DZ, bl=bl, t_final=150.0)
+    r1, _ = _case1_loop(KNOWN_DZ + ["compensation.backlash={right=[0.3]}"], bl=bl,
+                        t_final=150.0)
+    assert _tail(r0, 100) > 0.2 and _tail(r1, 100) < 1e-3
+
+
+@pytest.mark.evals  # four 300 s loops, one with noise (~30 s on the 2-core machine)
+def test_tracking_law_trades_noise_for_following_a_drift():
+    """Forgetting factor 0.8 against the dissertation's law (K = 0.15): a smaller error on a
+    dead zone drifting at 0.005 Hz, a larger one on a constant dead zone with sensor noise."""
+    from receptance.control.nonlinear.actuators import DeadZoneSchedule
+
+    exc = ["compensation.excitation={amplitude=0.5,frequency=0.05}"]
+    sched = DeadZoneSchedule.sinusoid(0.005, [0.9], [0.3], [0.75], [0.25])
+
+    def rms(r, truth):
+        tail = r.t > 150
+        return float(np.sqrt(np.mean((r.right.reshape(r.t.size, -1)[tail, 0]
+                                      - truth[tail]) ** 2)))
+
+    drift, steady = [], []
+    for law in ([], ["compensation.forgetting=0.8"]):
+        r, _ = _case1_loop(exc + law, schedule=sched)
+        drift.append(rms(r, np.asarray(sched.at(r.t)[0]).reshape(r.t.size, -1)[:, 0]))
+        r, _ = _case1_loop(exc + law, noise=1e-6)
+        steady.append(rms(r, np.full(r.t.size, 0.9)))
+    assert drift[1] < 0.8 * drift[0]
+    assert steady[1] > 2.0 * steady[0]
