@@ -17,6 +17,7 @@ nav:
       - Export (C, JSON, MAT): export.md
       - Measured FRFs: frf.md
       - Dead zone: deadzone.md
+      - Saturation, backlash, chains: nonlinearities.md
       - Predictors: predictor.md
       - The closed loop: closed-loop.md
       - Architecture: architecture.md
