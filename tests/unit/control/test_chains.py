@@ -138,7 +138,8 @@ def test_backlash_cycle_of_a_known_loop():
 
     def L(w):
         s = 1j * w
-        return k / (s * (s + 1) ** 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return k / (s * (s + 1) ** 2)
 
     chain = ActuatorChain(backlash=(0.25, 0.25))
     lp = loop_from_callable(L, omega=np.geomspace(1e-2, 1e2, 4001), open_loop_unstable=0)
@@ -180,3 +181,27 @@ def test_not_a_chain_raises():
     lp = loop_from_callable(lambda w: 1 / (1j * w + 1))
     with pytest.raises(DesignError, match="ActuatorChain"):
         predict_chain_limit_cycles(lp, "backlash")
+
+
+@pytest.mark.parametrize("kind", ["delay-free", "delayed", "sampled", "predictor"])
+def test_every_loop_kind_solves_the_balance(kind):
+    """On each loop kind of case IV: the solutions satisfy N L = -1 and the mean balance;
+    with a dead zone alone they are the standing solver's."""
+    from receptance.studies.actuators import case_loop
+    from receptance.studies.cases import load_case
+
+    lp = case_loop(load_case("case4"), kind)
+    grid = lp.grid()[:: 8 if kind == "delayed" else 3]
+    dz = predict_limit_cycles(lp, DeadZone(0.5, 0.5), omega=grid)
+    mine = predict_chain_limit_cycles(lp, ActuatorChain(dead_zone=(0.5, 0.5)), omega=grid,
+                                      amplitudes=150)
+    assert sorted(round(c.omega, 6) for c in dz.limit_cycles) == sorted(
+        round(c.omega, 6) for c in mine.limit_cycles)
+    chain = ActuatorChain(dead_zone=(0.5, 0.3), backlash=(0.05, 0.1))
+    res = predict_chain_limit_cycles(lp, chain, omega=grid, amplitudes=80)
+    L0 = complex(lp(np.array([0.0]))[0]).real
+    for c in res.limit_cycles:
+        N = complex(np.squeeze(chain.harmonics(c.amplitude, c.bias).N))
+        assert abs(N * complex(lp(np.array([c.omega]))[0]) + 1) <= 1e-9
+        mean = float(chain.harmonics(c.amplitude, c.bias).mean)
+        assert abs(c.bias + L0 * mean) <= 1e-9 * (1 + abs(c.bias))

@@ -509,21 +509,25 @@ def predict_chain_limit_cycles(
             return mean if not np.isfinite(gain0) else B + gain0 * mean
 
         span = 10.0 * (A + scale) * (max(1.0, abs(gain0)) if np.isfinite(gain0) else 1.0)
-        Bs = np.linspace(-span, span, 41)
-        vals = np.array([g(b) for b in Bs])
-        k = np.flatnonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) <= 0)
-        if k.size == 0:
-            return float("nan")
-        k = k[np.argmin(np.abs(Bs[k] + Bs[k + 1]))]
-        if vals[k] == 0:
-            return float(Bs[k])
-        return float(brentq(g, Bs[k], Bs[k + 1], xtol=1e-14 * (1 + span)))
+        g0 = g(0.0)
+        if g0 == 0:
+            return 0.0
+        for step in span * 2.0 ** -np.arange(12, -1, -1):  # outward from 0: the nearest root
+            for side in (step, -step):
+                if np.sign(g(side)) != np.sign(g0):
+                    a, b = sorted((0.0, float(side)))
+                    return float(brentq(g, a, b, xtol=1e-15 * (1 + span)))
+        return float("nan")
+
+    memo: dict[float, complex] = {}
 
     def N(A: float) -> complex:
-        B = balanced(A)
-        if not np.isfinite(B):
-            return complex("nan")
-        return complex(np.squeeze(chain.harmonics(A, B).N))
+        A = float(A)
+        if A not in memo:
+            B = balanced(A)
+            memo[A] = (complex("nan") if not np.isfinite(B)
+                       else complex(np.squeeze(chain.harmonics(A, B).N)))
+        return memo[A]
 
     # dense near the threshold, where -1/N runs off to infinity
     thr = min(max(chain.threshold(), 0.0), lo)
