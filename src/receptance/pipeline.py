@@ -27,7 +27,13 @@ from receptance.report import (
 )
 from receptance.simulation.simulate import NoiseSpec
 from receptance.studies.cases import Case, builtin_names
-from receptance.studies.catalogue import as_case, derive_case, get_study, studies_for
+from receptance.studies.catalogue import (
+    as_case,
+    derive_case,
+    figure_stem,
+    get_study,
+    studies_for,
+)
 from receptance.studies.printed import compare_printed
 from receptance.studies.runner import FigureFile, StudyResult, run_study
 from receptance.studies.summary import case_summary
@@ -56,7 +62,12 @@ def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
 
 def draw_study(case: Case, result: StudyResult, out_dir: Path,
                formats: tuple[str, ...] = ("png",)) -> list[FigureFile]:
-    """Draw the figures of a study run into ``out_dir`` (``<key>.png``); set ``result.figures``.
+    """Draw the figures of a study run into ``out_dir``; set ``result.figures``.
+
+    Each file has a descriptive name (:func:`~receptance.studies.catalogue.figure_stem`,
+    ``initial_estimates_velocities.png``) and, for a figure of the dissertation, its number
+    as an alias (``fig4_07.png``, the same file). Titles say things in words; a study that
+    compares with works of the dissertation's bibliography cites them in the caption.
 
     Each ``FigureSpec.kind`` of the study is drawn by the drawer registered for it in
     :data:`receptance.plots.study.FIGURE_KINDS`.
@@ -92,7 +103,7 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
         results = [r.result for r in sel]
         labels = [r.label for r in sel]
         head = f"Fig. {spec.figure}" if spec.figure else "Extra"
-        title = f"{case.name} - {head}: {study.title}"
+        title = f"{case.name} - {head}: {study.title}"  # in words; the caption cites
 
         def noise(results: list[Any] = results) -> tuple[np.ndarray, np.ndarray]:
             return _noise_signals(derive_case(case, study.changes), float(results[0].t[-1]))
@@ -102,11 +113,15 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
             layout=spec.layout, analyses=dict(analyses or {}), noise=noise))
         if fig is None:
             continue
-        paths = ps.save_figure(fig, out_dir / spec.key, formats=formats)
+        stem = figure_stem(study, spec)  # descriptive; the figure's number as an alias
+        paths = ps.save_figure(fig, out_dir / stem, formats=formats,
+                               aliases=(spec.key,) if stem != spec.key else ())
         what = "; ".join(labels) if kind.labels_in_caption else ""
         caption = f"{head} ({case.name}, our run): {study.title}" + (f" - {what}" if what else "")
         if spec.caption:
             caption += f" ({spec.caption})"
+        if study.citation():
+            caption += f". {study.citation()}"
         files.append(FigureFile(paths[0], spec.figure, caption, spec.key))
     result.figures = files
     return files

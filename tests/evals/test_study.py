@@ -163,8 +163,8 @@ def test_case1_without_delay_compensation_diverges_and_fsp_does_not(run):
         assert s.metrics["diverged"] is False
     # Fig. 4.5: the delay-aware design keeps a slow mode (rightmost delayed root -0.0123 +-
     # 0.998j); started from the true break points it is plain to see against the FSP
-    slow = st.scenario("(C) F2, G2 + [15], initial estimates = true").metrics
-    fsp = st.scenario("(D) FSP + [15], initial estimates = true").metrics
+    slow = st.scenario("(C) delay-aware F2, G2, initial estimates = true").metrics
+    fsp = st.scenario("(D) FSP, initial estimates = true").metrics
     assert slow["max_abs_x_last10"] > 1000 * fsp["max_abs_x_last10"]
 
 
@@ -254,7 +254,8 @@ def test_figure_files_are_named_after_the_dissertation(run):
     for c in run.cases:
         for st in c.studies.values():
             for f in st.figures:
-                if f.figure:
-                    assert re.fullmatch(r"fig4_\d\d", f.path.stem), f.path
-                    assert f.path.stem == "fig4_" + f.figure.split(".")[1].zfill(2)
+                if f.figure:  # a descriptive name, and the figure's number as an alias
+                    alias = f.path.with_name("fig4_" + f.figure.split(".")[1].zfill(2) + ".png")
+                    assert alias.samefile(f.path), f.path
+                    assert not re.fullmatch(r"fig4_\d\d", f.path.stem), f.path
                 assert f.path.parent.name == c.folder

@@ -26,6 +26,8 @@ unknown kind is a ``ValueError`` that lists the known ones).
 
 from __future__ import annotations
 
+import os
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -606,7 +608,8 @@ def plot_limit_cycle_run(
 
 
 def save_figure(
-    fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png",), dpi: int = DPI
+    fig: Figure, path: str | Path, *, formats: Sequence[str] = ("png",), dpi: int = DPI,
+    aliases: Sequence[str] = (),
 ) -> list[Path]:
     """Write ``fig`` as ``path`` with each suffix in ``formats`` (``"png"``, ``"svg"``).
 
@@ -618,6 +621,10 @@ def save_figure(
     formats : sequence of str
     dpi : int
         Resolution of raster formats.
+    aliases : sequence of str
+        Other names (no suffix) in the same folder under which each file is also reachable
+        (a hard link, a copy where links are not possible): ``fig4_07`` for
+        ``initial_estimates_velocities``.
 
     Returns
     -------
@@ -635,8 +642,21 @@ def save_figure(
             _write_png(fig, p, dpi)
         else:
             fig.savefig(p, format=fmt, dpi=dpi)
+        for alias in aliases:
+            _alias(p, p.with_name(f"{alias}.{fmt}"))
         out.append(p)
     return out
+
+
+def _alias(path: Path, alias: Path) -> None:
+    """``alias`` names the file ``path`` too (hard link; a copy where links fail)."""
+    if alias == path:
+        return
+    alias.unlink(missing_ok=True)
+    try:
+        os.link(path, alias)
+    except OSError:
+        shutil.copyfile(path, alias)
 
 
 def _write_png(fig: Figure, path: Path, dpi: float) -> None:

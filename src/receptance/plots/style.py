@@ -86,6 +86,9 @@ def finish(fig: Figure) -> Figure:
     for t in fig.findobj(Text):
         if t.get_text() and t.get_fontsize() < low:
             t.set_fontsize(low)
+    title = fig.get_suptitle() and fig._suptitle  # noqa: SLF001 - the figure's own title
+    if title:
+        title.set_wrap(True)  # a long title breaks into lines at the canvas edge
     return fig
 
 

@@ -5,6 +5,7 @@ generic studies of a user's case), with the figures that show them.
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,11 +18,13 @@ from receptance.studies.units import is_builtin
 
 __all__ = [
     "MAX_POINTS",
+    "REFERENCES",
     "FigureSpec",
     "Scenario",
     "Study",
     "as_case",
     "derive_case",
+    "figure_stem",
     "get_study",
     "list_studies",
     "studies_for",
@@ -34,6 +37,13 @@ __all__ = [
 
 #: Most recorded instants per run (the recording period is a whole multiple of ``Ts``).
 MAX_POINTS = 12000
+
+#: The works of the dissertation's bibliography a study compares with, by its reference
+#: number: titles and legends name them in words, the captions cite them.
+REFERENCES = {
+    "15": "the adaptive dead-zone compensation that measures the dead-zone output u_bar",
+    "32": "the delay-aware receptance pole placement (gains F2, G2 designed for the delay)",
+}
 
 
 @dataclass(frozen=True)
@@ -106,6 +116,9 @@ class Study:
         quick: a quarter of the full horizon).
     analysis : bool
         Also predict the dead-zone limit cycles by describing function (single input).
+    cites : tuple of str
+        Numbers of the dissertation's references (:data:`REFERENCES`) the study compares
+        with; its title and labels say them in words, the figure captions cite them.
     """
 
     name: str
@@ -117,6 +130,14 @@ class Study:
     t_final: float | None = None
     quick_t_final: float | None = None
     analysis: bool = False
+    cites: tuple[str, ...] = ()
+
+    def citation(self) -> str:
+        """``"[15]: ...; [32]: ... (references of Duarte, 2022)"``, or ``""`` when none."""
+        if not self.cites:
+            return ""
+        return "; ".join(f"[{c}]: {REFERENCES[c]}" for c in self.cites) + \
+            " (references of Duarte, 2022)"
 
     def horizon(self, case: Case, quick: bool) -> float:
         """The horizon [s] of a full or quick run of this study on ``case``."""
@@ -176,14 +197,14 @@ def _case1_studies() -> list[Study]:
             changes={**no_delay, "compensation.kind": "none"}, t_final=100.0,
             quick_t_final=50.0),
         Study(
-            "compensation_no_delay", "UIO against the scheme of [15], no delay",
+            "compensation_no_delay", "UIO against the measured-u_bar adaptive scheme, no delay",
             (Scenario("(A) UIO", {"compensation.kind": "uio"}),
-             Scenario("(B) reference [15]", {"compensation.kind": "reference15"})),
+             Scenario("(B) measured-u_bar scheme", {"compensation.kind": "reference15"})),
             (FigureSpec("fig4_03", "4.3", "displacements", layout="panels"),
              FigureSpec("compensation_no_delay_estimates", "", "estimates",
                         caption="our addition: the estimates of both schemes")),
             claim="Fig. 4.3: both adaptive schemes mitigate the dead-zone effect.",
-            changes=no_delay, t_final=200.0, quick_t_final=100.0),
+            changes=no_delay, t_final=200.0, quick_t_final=100.0, cites=("15",)),
         Study(
             "delay_no_compensation", "Delay tau = 5 s without delay compensation",
             (Scenario("F1, G1, no predictor, no dead zone"),),
@@ -193,11 +214,12 @@ def _case1_studies() -> list[Study]:
                      "plant.dead_zone": None},
             t_final=100.0, quick_t_final=100.0),
         Study(
-            "delay_aware_vs_fsp", "F2, G2 of [32] against the FSP, both with [15]",
-            (Scenario("(A) F2, G2 (delay-aware [32]) + [15]", delay_aware),
-             Scenario("(B) FSP + [15]", {}),
-             Scenario("(C) F2, G2 + [15], initial estimates = true", delay_aware, exact),
-             Scenario("(D) FSP + [15], initial estimates = true", {}, exact)),
+            "delay_aware_vs_fsp",
+            "Delay-aware gains F2, G2 against the FSP, both with the measured-u_bar scheme",
+            (Scenario("(A) delay-aware F2, G2 + measured-u_bar scheme", delay_aware),
+             Scenario("(B) FSP + measured-u_bar scheme", {}),
+             Scenario("(C) delay-aware F2, G2, initial estimates = true", delay_aware, exact),
+             Scenario("(D) FSP, initial estimates = true", {}, exact)),
             (FigureSpec("fig4_05", "4.5", "displacements", scenarios=(0, 1), layout="panels"),
              FigureSpec("delay_aware_vs_fsp_exact", "", "displacements", scenarios=(2, 3),
                         layout="panels",
@@ -206,7 +228,8 @@ def _case1_studies() -> list[Study]:
                                 "of the delay-aware design")),
             claim="Fig. 4.5: the delay-dependent design degrades the response; the FSP keeps "
                   "the delay-free poles.",
-            changes={"compensation.kind": "reference15"}, quick_t_final=100.0),
+            changes={"compensation.kind": "reference15"}, quick_t_final=100.0,
+            cites=("32", "15")),
         Study(
             "initial_estimates", "FSP + UIO from three initial estimates",
             tuple(Scenario(f"initial b_r = b_l = {b:g}",
@@ -490,6 +513,37 @@ def list_studies(case: Case | str | Path) -> list[str]:
         A case, a built-in name or a case-file path.
     """
     return [s.name for s in studies_for(as_case(case))]
+
+
+def figure_stem(study: Study, spec: FigureSpec) -> str:
+    """The descriptive file name (no suffix) of a figure of ``study``.
+
+    ``<study>_<kind>``, e.g. ``initial_estimates_velocities`` (Fig. 4.7), with the swept
+    parameter appended where the study draws one kind several times
+    (``model_error_ranges_displacements_alpha_tau``, Fig. 4.15); an extra figure (no
+    dissertation number) keeps its key, which already says what it is. The pipeline also
+    writes the figure under its key (``fig4_07``) as an alias.
+
+    Parameters
+    ----------
+    study : Study
+    spec : FigureSpec
+        One of ``study.figures``.
+
+    Returns
+    -------
+    str
+    """
+    if not spec.figure:
+        return spec.key
+    stem = study.name if study.name.endswith(spec.kind) else f"{study.name}_{spec.kind}"
+    if sum(1 for f in study.figures if f.figure and f.kind == spec.kind) > 1:
+        chosen = range(len(study.scenarios)) if spec.scenarios is None else spec.scenarios
+        label = study.scenarios[next(iter(chosen))].label
+        # the parameters set, without their value: "alpha_M = alpha_C = -0.25" -> both
+        head = re.split(r"\s*=\s*[-+]?[0-9.]", re.sub(r"^\([A-Z]\)\s*", "", label))[0]
+        stem += "_" + re.sub(r"[^a-z0-9]+", "_", head.lower()).strip("_")
+    return stem
 
 
 def get_study(case: Case | str | Path, name: str) -> Study:

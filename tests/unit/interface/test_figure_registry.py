@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,7 +15,15 @@ from receptance.models.system import SecondOrderSystem
 from receptance.plots import study as ps
 from receptance.simulation.result import Result
 from receptance.studies.cases import builtin_names, load_case
-from receptance.studies.catalogue import FigureSpec, as_case, studies_for
+from receptance.studies.catalogue import (
+    REFERENCES,
+    FigureSpec,
+    Scenario,
+    Study,
+    as_case,
+    figure_stem,
+    studies_for,
+)
 from tests.conftest import CASE4
 
 KINDS = {"states", "displacements", "velocities", "phase", "control", "estimates", "omega",
@@ -120,10 +129,11 @@ def test_analysis_figures_without_analyses_are_skipped_and_noise_needs_signals()
         ps.get_figure_kind("noise").draw(f)
 
 
-def _fake_study(monkeypatch, figures):
+def _fake_study(monkeypatch, figures, cites=()):
     noise = {"simulation.noise.power": 1e-3, "simulation.noise.sample_time": 0.1,
              "simulation.noise.seed": 1}
-    study = SimpleNamespace(title="T", changes=noise, figures=tuple(figures))
+    study = Study("fake", "T", (Scenario("(A) a"), Scenario("(B) b")), tuple(figures),
+                  changes=noise, cites=cites)
     monkeypatch.setattr(pipeline, "get_study", lambda case, name: study)
     runs = [SimpleNamespace(result=_result(k, n=2), label=lab)
             for k, lab in enumerate(["(A) a", "(B) b"])]
@@ -140,12 +150,41 @@ def test_draw_study_files_and_captions(monkeypatch, tmp_path):
     files = pipeline.draw_study(load_case("case1"), result, tmp_path, ("png", "svg"))
     assert result.figures is files
     assert [f.key for f in files] == ["f1", "f2", "f3"]
-    assert all((tmp_path / f"{f.key}.{ext}").is_file() for f in files for ext in ("png", "svg"))
+    # descriptive names; a dissertation figure's key is an alias of the same file
+    assert [f.path.name for f in files] == ["fake_states.png", "f2.png", "fake_noise.png"]
+    for f in files:
+        for ext in ("png", "svg"):
+            assert (tmp_path / f"{f.key}.{ext}").samefile(f.path.with_suffix(f".{ext}"))
+    assert not (tmp_path / "fake_estimates.png").exists()  # an extra keeps its key
     assert [f.caption for f in files] == [
         "Fig. 4.2 (case1, our run): T - (A) a; (B) b",
         "Extra (case1, our run): T - (B) b (a note)",
         "Fig. 4.16 (case1, our run): T",
     ]
+
+
+def test_titles_say_the_comparison_in_words_and_captions_cite_it(monkeypatch, tmp_path):
+    for name in builtin_names():
+        for st in studies_for(as_case(name)):
+            texts = [st.title] + [sc.label for sc in st.scenarios]
+            assert not [t for t in texts if re.search(r"\[\d+\]", t)], (name, st.name)
+            assert set(st.cites) <= set(REFERENCES)
+    result = _fake_study(monkeypatch, [FigureSpec("f1", "4.5", "states")], cites=("32", "15"))
+    (f,) = pipeline.draw_study(load_case("case1"), result, tmp_path)
+    assert f.caption.endswith(f"[32]: {REFERENCES['32']}; [15]: {REFERENCES['15']} "
+                              "(references of Duarte, 2022)")
+
+
+def test_figure_file_names_are_unique_in_each_case_folder():
+    for name in builtin_names():
+        stems, keys = [], []
+        for st in studies_for(as_case(name)):
+            for spec in st.figures:
+                stems.append(figure_stem(st, spec))
+                keys.append(spec.key)
+                assert re.fullmatch(r"[a-z0-9_]+", stems[-1]), stems[-1]
+        names = stems + [k for k, s in zip(keys, stems, strict=True) if k != s]
+        assert len(names) == len(set(names)), name
 
 
 def test_draw_study_refuses_an_unknown_kind_before_drawing(monkeypatch, tmp_path):
@@ -171,13 +210,14 @@ def test_every_study_figure_is_readable_and_no_text_leaves_the_canvas(analyses):
     for name in sorted(KINDS):
         fig = ps.get_figure_kind(name).draw(ps.FigureInput(
             kind=name, results=rs, labels=labels, units=units, layout="panels",
-            title="case4 - Fig. 4.41: Dead zone without compensation: a long title in words",
+            title="case1 - Fig. 4.5: Delay-aware gains F2, G2 against the FSP, both with the "
+                  "measured-u_bar scheme",
             analyses=analyses, noise=lambda: (t, noise)))
         assert clipped_texts(fig) == [], name
         low = min_font(fig)
         assert low >= 8.0
-        small = [t.get_text() for t in fig.findobj(Text)
-                 if t.get_text() and t.get_visible() and t.get_fontsize() < low - 1e-9]
+        small = [x.get_text() for x in fig.findobj(Text)
+                 if x.get_text() and x.get_visible() and x.get_fontsize() < low - 1e-9]
         assert small == [], (name, small)
         assert fig.get_figwidth() <= 7.0 + 1e-9, name  # one report column, no shrinking
 
