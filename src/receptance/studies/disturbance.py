@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.errors import CaseFileError
+from receptance.errors import CaseFileError, ModelError
 from receptance.studies.build import simulate_case
 from receptance.studies.cases import Case, load_case
 from receptance.studies.delay import linear_case
@@ -42,7 +42,8 @@ class RejectionStudy:
     designs : list of str
         Labels of the filter designs.
     ratio : ndarray (len(designs), F)
-        ``rms_closed / rms_open`` (below 1: the loop rejects the disturbance).
+        ``rms_closed / rms_open`` (below 1: the loop rejects the disturbance; 0 at an
+        undamped natural frequency, where the plant's forced response is unbounded).
     rms_closed : ndarray (len(designs), F)
     rms_open : ndarray (F,)
     info : dict
@@ -97,8 +98,7 @@ def rejection_ratio(case: Case | str, frequency: Any,
         "simulation.x0": [0.0] * n, "simulation.xdot0": [0.0] * n})
     B = case.system.B
     a = np.full(m, float(amplitude))
-    rms_open = np.array([np.linalg.norm(case.system.receptance(2j * np.pi * fi) @ B @ a)
-                         for fi in f]) / np.sqrt(2.0)
+    rms_open = np.array([_forced(case, fi, B @ a) for fi in f]) / np.sqrt(2.0)
     closed = []
     for changes in designs.values():
         c = base.with_changes(changes) if changes else base
@@ -111,6 +111,14 @@ def rejection_ratio(case: Case | str, frequency: Any,
     return RejectionStudy(case.name, f, list(designs), rms_closed / rms_open[None, :],
                           rms_closed, rms_open,
                           {"amplitude": float(amplitude), "t_final": float(r.t[-1])})
+
+
+def _forced(case: Case, f: float, force: np.ndarray) -> float:
+    """``|H(i 2 pi f) B a|``; infinite at an undamped natural frequency."""
+    try:
+        return float(np.linalg.norm(case.system.receptance(2j * np.pi * f) @ force))
+    except ModelError:
+        return float("inf")
 
 
 @dataclass
