@@ -909,11 +909,15 @@ class BacklashInverse(_Compensation):
     Nonlinearities*, Wiley 1996, ch. 5) the inverse of the sampled command is
     ``w = v + c_r`` after a rise of ``v``, ``w = v - c_l`` after a fall, the last direction
     kept while ``v`` stays; then ``y = v`` whenever the estimates are right. With a UIO and
-    ``gain > 0`` the widths adapt from ``omega`` as the break points do: at an instant
-    whose ``v`` rose, the engaged play gave ``omega = c_r_hat - c_r``, so
-    ``c_r <- c_r - gain Ts omega``; after a fall ``c_l <- c_l + gain Ts omega``. With a
-    dead zone adapted at the same time only the sums of the offsets on each side are
-    identifiable (docs/nonlinearities.md).
+    ``gain > 0`` the widths adapt from ``omega``: at an instant ``k-d-1`` whose ``v`` rose
+    with the width ``c_r_used``, an engaged play gave ``omega = c_r_used - c_r``, a play
+    still in its gap (``c_r_used < c_r``) ``omega = y_prev - v``; either way
+    ``c_meas = c_r_used - omega`` lies between ``c_r_used`` and ``c_r`` (it is ``c_r`` when
+    engaged), and ``c_r <- c_r + gain Ts (c_meas - c_r)``; after a fall ``c_meas = c_l_used
+    + omega`` alike. The measurement is of the width, not of the error ``d + 1`` instants
+    old, so the delay does not enter the recursion (``gain Ts <= 1`` required: monotone).
+    With a dead zone adapted at the same time only the sums of the offsets on each side
+    are identifiable (docs/nonlinearities.md).
 
     Parameters
     ----------
@@ -940,6 +944,17 @@ class BacklashInverse(_Compensation):
 
     def _extra_reset(self, batch: int) -> None:
         self._dir = np.zeros((batch, self.m))
+        # the widths each pushed command was computed with (ring beside the directions')
+        self._used = np.zeros((2, self.history, batch, self.m))
+
+    def bind(self, Ts: float, history: int) -> None:
+        """As :meth:`_Compensation.bind`; the width law needs ``gain Ts <= 1``."""
+        super().bind(Ts, history)
+        if np.any(self.step_gain > 1.0):
+            raise DesignError(
+                f"the backlash adaptation gain times Ts must be <= 1 (a monotone law), got "
+                f"gain {self.gain.tolist()} with Ts = {Ts}: lower the gain below {1.0 / Ts:g}"
+            )
 
     def apply(self, v: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
         """The direction from ``v`` against the last held ``v_prev``, and ``w``."""
@@ -954,13 +969,16 @@ class BacklashInverse(_Compensation):
         if gate is not None:
             up, down = up * gate, down * gate
         r, lf = self._v["right"], self._v["left"]
-        r -= self.step_gain * (omega * up)
-        lf += self.step_gain * (omega * down)
+        ru, lu = self._used[0, self._pos], self._used[1, self._pos]
+        r += self.step_gain * ((ru - omega - r) * up)
+        lf += self.step_gain * ((lu + omega - lf) * down)
         np.maximum(r, 0.0, out=r)
         np.maximum(lf, 0.0, out=lf)
 
     def push(self) -> None:
-        """Store the direction of this instant."""
+        """Store the direction of this instant and the widths its command used."""
+        self._used[0, self._pos] = self._v["right"]
+        self._used[1, self._pos] = self._v["left"]
         self._push(self._dir)
 
     @property
@@ -974,20 +992,27 @@ class BacklashInverse(_Compensation):
         return _readonly(self._v["left"])
 
     def state(self) -> dict[str, np.ndarray]:
-        """``"right"``, ``"left"``, ``"direction"`` (batch, m); ``"direction_history"``
-        (batch, history, m), oldest first."""
+        """``"right"``, ``"left"``, ``"direction"`` (batch, m); ``"direction_history"``,
+        ``"right_history"``, ``"left_history"`` (batch, history, m), oldest first (the
+        direction of each past command and the widths it used)."""
+        order = (self._pos + np.arange(self.history)) % self.history
+        used = [np.moveaxis(self._used[j][order], 0, 1).copy() for j in (0, 1)]
         return {"right": self._v["right"].copy(), "left": self._v["left"].copy(),
-                "direction": self._dir.copy(), "direction_history": self._ring_state()}
+                "direction": self._dir.copy(), "direction_history": self._ring_state(),
+                "right_history": used[0], "left_history": used[1]}
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Continue from a :meth:`state` (same keys and shapes, this batch)."""
         shape = self._v["right"].shape
+        ring = (shape[0], self.history, self.m)
         st = _checked(state, {"right": shape, "left": shape, "direction": shape,
-                              "direction_history": (shape[0], self.history, self.m)},
-                      type(self).__name__)
+                              "direction_history": ring, "right_history": ring,
+                              "left_history": ring}, type(self).__name__)
         self._v = {"right": st["right"], "left": st["left"]}
         self._dir = st["direction"]
         self._load_ring(st["direction_history"])
+        self._used = np.ascontiguousarray(np.stack([np.moveaxis(st[k], 1, 0) for k in (
+            "right_history", "left_history")]))
 
 
 # ------------------------------------------------------------------------- excitation

@@ -183,8 +183,10 @@ def _adapt_compensation(s: Src, st: dict[str, Any], i: int, w: int) -> None:
     The limit of a side adapts when the command of ``k-d-1`` was clipped on that side,
     towards the output the actuator applied then, ``y = v[k-d-1] + omega`` (``s <- s +
     gs (y -+ c - s)``, ``c`` the backlash width that follows); the backlash widths when
-    it moved up (``c_r <- c_r - gb omega``) or down (``c_l <- c_l + gb omega``) and was
-    not clipped. Widths stay ``>= 0``, the upper limit ``>= 0`` and the lower ``<= 0``.
+    it moved up or down and was not clipped, towards the width measured then (``c_r <- c_r
+    + gb (c_r_used - omega - c_r)``, ``c_l <- c_l + gb (c_l_used + omega - c_l)``, the
+    ``*_used`` from the rings). Widths stay ``>= 0``, the upper limit ``>= 0`` and the
+    lower ``<= 0``.
     """
     fl = s.fl
     if st["sat"]:
@@ -205,8 +207,10 @@ def _adapt_compensation(s: Src, st: dict[str, Any], i: int, w: int) -> None:
         if st["sat"]:
             s("bu_ = bu_ * nc_")
             s("bd_ = bd_ * nc_")
-        s(f"{r_} = {r_} - gb_{i} * (w_ * bu_)")
-        s(f"{l_} = {l_} + gb_{i} * (w_ * bd_)")
+        s(f"rb_ = {fl.load(f'S[pqr + np.uint64({i}), b_{w}]')}")
+        s(f"lb_ = {fl.load(f'S[pql + np.uint64({i}), b_{w}]')}")
+        s(f"{r_} = {r_} + gb_{i} * ((rb_ - w_ - {r_}) * bu_)")
+        s(f"{l_} = {l_} + gb_{i} * ((lb_ + w_ - {l_}) * bd_)")
         s(f"{r_} = {fl.sel(f'{r_} < 0.0', '0.0', r_)}")
         s(f"{l_} = {fl.sel(f'{l_} < 0.0', '0.0', l_)}")
 
@@ -326,7 +330,8 @@ def controller_call(s: Src, st: dict[str, Any], W: int, exc: str | None = None) 
     lanes = range(W)
     _predict(s, st, W)
     rings = [(f, o) for f, o, on in (("prh", "rh", st["track"]), ("plh", "lh", st["track"]),
-                                     ("pdh", "dh", st["bl"]), ("pch", "ch", st["sat"])) if on]
+                                     ("pdh", "dh", st["bl"]), ("pch", "ch", st["sat"]),
+                                     ("pqr", "crh", st["bl"]), ("pql", "clh", st["bl"])) if on]
     s("if kq == 0:")
     with s.block():
         for f, o in rings:  # the slot of sample k-d-1 (read), then of sample k (written)
@@ -341,7 +346,7 @@ def controller_call(s: Src, st: dict[str, Any], W: int, exc: str | None = None) 
             for w in lanes:
                 for i in range(m):
                     s(f"S[np.uint64(o_vh + {i}), b_{w}] = hv{i}_{w}")
-        held = {"prh": "r", "plh": "l", "pdh": "bdn", "pch": "cf"}
+        held = {"prh": "r", "plh": "l", "pdh": "bdn", "pch": "cf", "pqr": "bcr", "pql": "bcl"}
         for f, _ in rings:
             for w in lanes:
                 for i in range(m):

@@ -51,10 +51,10 @@ E_NONE, E_FIXED, E_UIO, E_REF15 = 0, 1, 2, 3
  S_R, S_L, S_OM, S_AR, S_AL, S_VH, S_XIP, S_UBAR,
  P_FT, P_GT, P_AD, P_BD, P_PINVT, P_PADT, P_KR, P_KL, P_VALS, P_BETA, P_SIGN,
  # the compensation blocks (issue 14): the tracking law's histories of the estimates,
- # the backlash inverse (widths, direction, its history), the saturation handling
- # (limits, the clip side's history) and their adaptation gains
+ # the backlash inverse (widths, direction, the histories of both), the saturation
+ # handling (limits, the clip side's history) and their adaptation gains
  H_TRACK, H_BL, H_SAT, S_RH, S_LH, S_CR, S_CL, S_DIR, S_DH, S_SU, S_SL, S_CH, P_GB, P_GS,
- HEADER) = range(57)
+ S_CRH, S_CLH, HEADER) = range(59)
 
 
 # =============================================================================
@@ -278,7 +278,8 @@ def pack_controller(ctl: Any, batch: int) -> ControllerPack | None:
                          (S_CR, m if bl else 0), (S_CL, m if bl else 0),
                          (S_DIR, m if bl else 0), (S_DH, nh * m if bl else 0),
                          (S_SU, m if sat else 0), (S_SL, m if sat else 0),
-                         (S_CH, nh * m if sat else 0)):
+                         (S_CH, nh * m if sat else 0), (S_CRH, nh * m if bl else 0),
+                         (S_CLH, nh * m if bl else 0)):
         pk._rows(field, count)
     rows, cols, vals, ptr = _coo_parts(parts["coo"])
     first = np.ones(rows.size, dtype=np.int64)
@@ -372,7 +373,9 @@ def unpack_state(ctl: Any, pack: ControllerPack) -> dict[str, np.ndarray]:
     if int(pack.I[H_BL]):
         out.update({"backlash.right": pack.rows(S_CR, m), "backlash.left": pack.rows(S_CL, m),
                     "backlash.direction": pack.rows(S_DIR, m),
-                    "backlash.direction_history": ring(S_DH)})
+                    "backlash.direction_history": ring(S_DH),
+                    "backlash.right_history": ring(S_CRH),
+                    "backlash.left_history": ring(S_CLH)})
     out.update({f"predictor.{k}": v for k, v in pred.items()})
     out.update({f"estimator.{k}": v for k, v in est.items()})
     return out
@@ -460,6 +463,8 @@ def pack_state(ctl: Any, pack: ControllerPack, state: dict[str, Any]) -> None:
         pack.set_rows(S_CL, state["backlash.left"])
         pack.set_rows(S_DIR, state["backlash.direction"])
         set_ring(S_DH, state["backlash.direction_history"])
+        set_ring(S_CRH, state["backlash.right_history"])
+        set_ring(S_CLH, state["backlash.left_history"])
     pack.calls = calls
 
 

@@ -45,7 +45,7 @@ FORMATS = ("c", "json", "mat")
 _C_IO = {"x": "x[{i}]", "xdot": "xdot[{i}]", "ubar": "ubar[{i}]", "u": "u_hat[{i}]",
          "exc": "ctrl_excitation(sq)"}
 _INTS = {"ratio", "dd", "nh", "kn", "par", "kd", "kq", "sq", "slot", "vpos", "prh", "plh",
-         "pdh", "pch"}
+         "pdh", "pch", "pqr", "pql"}
 
 
 def _packed(ctl: Any) -> tuple[Any, K.ControllerPack]:

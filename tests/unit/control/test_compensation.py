@@ -409,6 +409,25 @@ def test_backlash_inverse_removes_the_backlash_limit_cycle():
     assert _tail(r0, 100) > 0.2 and _tail(r1, 100) < 1e-3
 
 
+def test_backlash_widths_adapt_in_the_closed_loop_and_the_sums_are_identified():
+    """From zero widths (gain 0.5/s): with the dead zone known they converge to the true
+    play; with the dead zone adapted too, only the sums b + c of each side are identified
+    (the UIO sees their total offset) and they converge to the true sums."""
+    bl = ([0.3], [0.3])
+    adapt = ["compensation.backlash={right=[0.0],gain=[0.5]}"]
+    r, c = _case1_loop(KNOWN_DZ + adapt, bl=bl)
+    s = c.state()
+    np.testing.assert_allclose([s["backlash.right"][0, 0], s["backlash.left"][0, 0]],
+                               [0.3, 0.3], atol=1e-3)
+    assert _tail(r, 240) < 1e-3
+    r, c = _case1_loop(adapt, bl=bl)
+    s = c.state()
+    sums = [s["estimator.right"][0, 0] + s["backlash.right"][0, 0],
+            s["estimator.left"][0, 0] + s["backlash.left"][0, 0]]
+    np.testing.assert_allclose(sums, [0.9 + 0.3, 0.75 + 0.3], atol=1e-3)
+    assert _tail(r, 240) < 1e-3
+
+
 @pytest.mark.evals  # four 300 s loops, one with noise (~30 s on the 2-core machine)
 def test_tracking_law_trades_noise_for_following_a_drift():
     """Forgetting factor 0.8 against the dissertation's law (K = 0.15): a smaller error on a
