@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 
 from receptance.plots.actuators import (  # noqa: E402
     plot_chain_limit_cycles,
+    plot_chain_sweep,
     plot_describing_functions,
 )
 from receptance.studies.actuators import limit_cycle_study  # noqa: E402
@@ -57,3 +58,19 @@ def test_case4_saturation_too_low_diverges_as_the_unstable_cycle_says():
     unstable = [c for c in row["predicted"] if not c.stable]
     assert unstable
     assert row["diverged"] or not np.isfinite(row["simulated"]["omega"])
+
+
+def test_case4_backlash_sweep_follows_the_describing_function(tmp_path):
+    """Total play 0 .. 0.4: amplitude and frequency rise with the play, as predicted."""
+    widths = np.linspace(0.0, 0.4, 9)
+    rows = limit_cycle_study(load_case("case4"),
+                             {f"b={w:.2f}": {"backlash": (w / 2, w / 2)} for w in widths})
+    pa = np.array([r["best"].amplitude for r in rows])
+    sa = np.array([r["simulated"]["first_harmonic"] for r in rows])
+    pw = np.array([r["best"].omega for r in rows])
+    sw = np.array([r["simulated"]["omega"] for r in rows])
+    assert np.all(np.diff(pa) > 0) and np.all(np.diff(sa) > 0)
+    assert np.all(np.diff(pw) > 0) and np.all(np.diff(sw) > 0)
+    assert np.max(np.abs(pa - sa) / pa) <= 0.04
+    assert np.max(np.abs(pw - sw) / pw) <= 0.005
+    plot_chain_sweep(rows, widths, "total play b (pdl)").savefig(tmp_path / "sweep.png")

@@ -4,7 +4,9 @@
   :func:`receptance.studies.actuators.limit_cycle_study`: the harmonic-balance plane
   (``L(j omega)`` and ``-1/N(A)``, the solutions marked) and the simulated ``v(t)`` with the
   predicted first-harmonic amplitude;
-- :func:`plot_describing_functions` -- ``|N|`` and the phase of ``N`` against ``A``.
+- :func:`plot_describing_functions` -- ``|N|`` and the phase of ``N`` against ``A``;
+- :func:`plot_chain_sweep` -- predicted and simulated amplitude and frequency against a swept
+  actuator parameter.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["plot_chain_limit_cycles", "plot_describing_functions"]
+__all__ = ["plot_chain_limit_cycles", "plot_chain_sweep", "plot_describing_functions"]
 
 
 def plot_chain_limit_cycles(rows: Sequence[dict[str, Any]], *, title: str = "",
@@ -83,7 +85,7 @@ def plot_chain_limit_cycles(rows: Sequence[dict[str, Any]], *, title: str = "",
                              label="predicted +-A" if s == 1 else None)
             ax_t.set_title(
                 f"predicted A = {best.amplitude:.3g}, w = {best.omega:.3g} rad/s; simulated "
-                f"A1 = {meas['first_harmonic']:.3g}, w = {meas['omega']:.3g} rad/s", fontsize=9)
+                f"A1 = {meas['first_harmonic']:.3g}, w = {meas['omega']:.3g} rad/s", fontsize=8)
         else:
             ax_t.set_title("no stable limit cycle predicted", fontsize=9)
         ax_t.set_xlabel("time t (s)")
@@ -124,6 +126,46 @@ def plot_describing_functions(chains: dict[str, Any], A: Any = None, *,
     ax_p.set_xlabel("input amplitude A (input units)")
     ax_p.set_ylabel("phase of N(A) (deg)")
     ax_m.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_chain_sweep(rows: Sequence[dict[str, Any]], x: Any, xlabel: str, *,
+                     title: str = "") -> Figure:
+    """Predicted (lines) and simulated (markers) limit cycles against a swept parameter.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        From :func:`~receptance.studies.actuators.limit_cycle_study`, one per value.
+    x : array_like
+        The swept values, one per row.
+    xlabel : str
+        Axis label with its unit.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    x = np.asarray(x, dtype=float)
+    nan = float("nan")
+    pa = np.array([r["best"].amplitude if r["best"] is not None else nan for r in rows])
+    pw = np.array([r["best"].omega if r["best"] is not None else nan for r in rows])
+    sa = np.array([r["simulated"]["first_harmonic"] for r in rows])
+    sw = np.array([r["simulated"]["omega"] for r in rows])
+    fig = Figure(figsize=(9.0, 3.4), layout="constrained")
+    ax_a, ax_w = fig.subplots(1, 2)
+    ax_a.plot(x, pa, "-", label="harmonic balance")
+    ax_a.plot(x, sa, "o", mfc="none", label="simulated (first harmonic)")
+    ax_w.plot(x, pw, "-", label="harmonic balance")
+    ax_w.plot(x, sw, "o", mfc="none", label="simulated")
+    ax_a.set_xlabel(xlabel)
+    ax_w.set_xlabel(xlabel)
+    ax_a.set_ylabel("amplitude of v (input units)")
+    ax_w.set_ylabel("frequency (rad/s)")
+    ax_a.legend(fontsize=7)
     if title:
         fig.suptitle(title)
     return fig

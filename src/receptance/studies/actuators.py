@@ -194,7 +194,7 @@ def limit_cycle_study(
         Its compensation is switched off (``u_hat = v``); its dead zone stays in every chain.
     chains : dict
         Label -> ``{"saturation": (upper, lower), "backlash": (right, left)}`` (either may be
-        left out).
+        left out: the case's table, or none). All run in one batch (one compiled loop).
     loop : str
         See :func:`case_loop`.
     t_final, settle : float
@@ -213,24 +213,39 @@ def limit_cycle_study(
                                                                      kind="none"))
     lp = case_loop(off, loop)
     s = off.simulation
+    m, i = off.m, lp.input_index
+    labels = list(chains)
+    # one batch, one compiled loop: a chain without a block gets its no-op (infinite limits,
+    # zero play), which leaves the loop's numbers unchanged (test_actuators_engines.py)
+    up, low = np.full((len(labels), m), np.inf), np.full((len(labels), m), -np.inf)
+    br, bl_ = np.zeros((len(labels), m)), np.zeros((len(labels), m))
+    chain_of = {}
+    for b, label in enumerate(labels):
+        sat = chains[label].get("saturation", _table(off, "saturation"))
+        bl = chains[label].get("backlash", _table(off, "backlash"))
+        chain_of[label] = case_chain(off, sat, bl, i)
+        if sat is not None:
+            up[b], low[b] = sat[0], sat[1]
+        if bl is not None:
+            br[b], bl_[b] = bl[0], bl[1]
+    plant = actuated_plant(off, (up, low), (br, bl_))
+    r: Result = simulate(plant, build_controller(off), t_final=t_final, h=s.step, x0=s.x0,
+                         xdot0=s.xdot0, batch=len(labels),
+                         engine=engine)  # type: ignore[arg-type]
     rows = []
-    for label, blocks in chains.items():
-        sat, bl = blocks.get("saturation"), blocks.get("backlash")
-        chain = case_chain(off, sat, bl, lp.input_index)
+    for b, label in enumerate(labels):
+        chain = chain_of[label]
         pred = predict_chain_limit_cycles(lp, chain)
-        plant = actuated_plant(off, sat, bl)
-        r: Result = simulate(plant, build_controller(off), t_final=t_final, h=s.step,
-                             x0=s.x0, xdot0=s.xdot0, engine=engine)  # type: ignore[arg-type]
-        meas = measure_cycle(r.t, r.v[:, 0, lp.input_index], settle)
+        v = r.v[:, b, i]
+        meas = measure_cycle(r.t, v, settle)
         stable = pred.stable
         best = None
         if stable and np.isfinite(meas["omega"]):
             best = min(stable, key=lambda c: abs(c.omega - meas["omega"]))
         row: dict[str, Any] = {"label": label, "chain": chain, "predicted": pred.limit_cycles,
-                               "best": best, "simulated": meas, "t": r.t,
-                               "v": r.v[:, 0, lp.input_index], "loop": lp.name,
-                               "loop_object": lp,
-                               "diverged": bool(np.any(r.diverged)),
+                               "best": best, "simulated": meas, "t": r.t, "v": v,
+                               "loop": lp.name, "loop_object": lp,
+                               "diverged": bool(r.diverged[b]),
                                "amplitude_error": float("nan"), "omega_error": float("nan")}
         if best is not None:
             row["amplitude_error"] = abs(best.amplitude - meas["first_harmonic"]) / best.amplitude
