@@ -17,7 +17,11 @@ needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler"
 
 CASES = [("case1", []), ("case2", []), ("case3", []), ("case4", []),
          ("case1", ["compensation.kind='reference15'"]),
-         ("case1", ["compensation.kind='none'", "predictor.kind='none'"])]
+         ("case1", ["compensation.kind='none'", "predictor.kind='none'"]),
+         # issue 14's compensation blocks, adaptive, with the tracking law
+         ("case1", ["compensation.saturation={upper=[0.5],lower=[-0.45],gain=[1.0]}",
+                    "compensation.backlash={right=[0.1],left=[0.15],gain=[0.5]}",
+                    "compensation.forgetting=0.9"])]
 
 
 def _random_calls(ctl, other, steps, seed=1):
