@@ -25,7 +25,8 @@ from typing import Any
 from urllib.parse import unquote, urlparse
 
 CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+        "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 _IMAGES = """() => Array.from(document.images).map(i => [i.getAttribute('src'), i.naturalWidth])"""
