@@ -74,3 +74,26 @@ def test_case4_backlash_sweep_follows_the_describing_function(tmp_path):
     assert np.max(np.abs(pa - sa) / pa) <= 0.04
     assert np.max(np.abs(pw - sw) / pw) <= 0.005
     plot_chain_sweep(rows, widths, "total play b (pdl)").savefig(tmp_path / "sweep.png")
+
+
+def test_case1_the_actuator_sticks_and_the_undamped_mode_rings():
+    """Test case I (continuous FSP, its loop with the model driven by v): no cycle through the
+    dead zone is predicted; the simulated v rings at the open-loop undamped mode (1 rad/s)
+    below the threshold, the actuator stuck. A backlash alone: the balance puts a cycle at the
+    threshold and at that frequency; a saturation alone: no cycle, the loop settles."""
+    case = load_case("case1")
+    rows = limit_cycle_study(case, {"dead zone": {}, "dz+sat": {"saturation": (1.0, -1.2)},
+                                    "dz+backlash": {"backlash": (0.1, 0.15)}})
+    for row in rows:
+        assert row["loop"] == "continuous-predictor"
+        assert row["predicted"] == [], row["label"]
+        sim = row["simulated"]
+        assert abs(sim["omega"] - 1.0) <= 1e-3
+        assert sim["amplitude"] + abs(sim["bias"]) < 0.75  # inside the dead band: stuck
+    nodz = case.with_changes({"plant.dead_zone": None})
+    rows = limit_cycle_study(nodz, {"backlash": {"backlash": (0.2, 0.2)},
+                                    "saturation": {"saturation": (1.0, -1.0)}})
+    bl, sat = rows
+    assert bl["best"] is not None and abs(bl["best"].omega - bl["simulated"]["omega"]) <= 1e-3
+    assert bl["simulated"]["amplitude"] <= bl["best"].amplitude  # at or below the threshold
+    assert sat["predicted"] == [] and sat["simulated"]["amplitude"] < 1e-6

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from receptance.control.nonlinear import delay_free_loop, predictor_loop, sampled_loop
+from receptance.control.nonlinear.cfsp_loop import continuous_predictor_loop
 from receptance.control.nonlinear.chains import ActuatorChain, predict_chain_limit_cycles
 from receptance.control.nonlinear.loops import Loop, _delay_steps
 from receptance.errors import CaseFileError
@@ -29,7 +30,7 @@ from receptance.simulation.result import Result
 from receptance.simulation.simulate import TruePlant, simulate
 from receptance.studies.build import build_controller, build_plant, build_predictor
 from receptance.studies.cases import Case
-from receptance.studies.design import design_gains
+from receptance.studies.design import design_filter, design_gains
 
 __all__ = ["actuated_plant", "case_chain", "case_loop", "limit_cycle_study", "measure_cycle"]
 
@@ -40,9 +41,11 @@ def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
     Parameters
     ----------
     case : Case
-    loop : {"auto", "delay-free", "delayed", "sampled", "predictor"}
+    loop : {"auto", "delay-free", "delayed", "sampled", "predictor", "continuous-predictor"}
         ``"auto"``: ``"predictor"`` for a discrete FSP (ERRATA E16: its model is driven by
-        ``v``), else ``"delay-free"`` (an ideal predictor).
+        ``v``), ``"continuous-predictor"`` for a continuous one
+        (:func:`~receptance.control.nonlinear.cfsp_loop.continuous_predictor_loop`), else
+        ``"delay-free"`` (an ideal predictor).
     input_index : int
 
     Returns
@@ -51,7 +54,15 @@ def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
     """
     d = design_gains(case)
     if loop == "auto":
-        loop = "predictor" if case.predictor.kind == "discrete" else "delay-free"
+        loop = {"discrete": "predictor", "continuous": "continuous-predictor"}.get(
+            case.predictor.kind, "delay-free")
+    if loop == "continuous-predictor":
+        if case.predictor.kind != "continuous" or case.m != 1:
+            raise CaseFileError("the continuous-predictor loop needs predictor.kind = "
+                                "'continuous' and one input")
+        filt = design_filter(case)
+        return continuous_predictor_loop(case.system, d.F, d.G, case.delay, filt.num, filt.den,
+                                         delta=float(case.predictor.delta or 0.0))
     if loop == "delay-free":
         return delay_free_loop(case.system, d.F, d.G, input_index=input_index)
     if loop == "delayed":
@@ -67,7 +78,8 @@ def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
         Ts = float(case.predictor.Ts)
         return predictor_loop(case.system, d.F, d.G, Ts, _delay_steps(case.delay, Ts),
                               filter=build_predictor(case).filt, input_index=input_index)
-    raise CaseFileError("loop must be auto, delay-free, delayed, sampled or predictor, "
+    raise CaseFileError("loop must be auto, delay-free, delayed, sampled, predictor or "
+                        "continuous-predictor, "
                         f"got {loop!r}")
 
 

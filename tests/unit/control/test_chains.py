@@ -205,3 +205,21 @@ def test_every_loop_kind_solves_the_balance(kind):
         assert abs(N * complex(lp(np.array([c.omega]))[0]) + 1) <= 1e-9
         mean = float(chain.harmonics(c.amplitude, c.bias).mean)
         assert abs(c.bias + L0 * mean) <= 1e-9 * (1 + abs(c.bias))
+
+
+def test_continuous_predictor_loop_closes_on_the_delay_free_poles():
+    """With N = 1 the FSP's characteristic equation is delay free: 1 + L = 0 at the
+    assigned eigenvalues of Test case I (mu = -1 +- 1j), and not elsewhere."""
+    from receptance.control.nonlinear.cfsp_loop import continuous_predictor_loop
+    from receptance.studies.cases import load_case
+    from receptance.studies.design import design_filter, design_gains
+
+    case = load_case("case1")
+    d = design_gains(case)
+    f = design_filter(case)
+    lp = continuous_predictor_loop(case.system, d.F, d.G, case.delay, f.num, f.den)
+    mu = -1.0 + 1.0j
+    assert abs(1 + lp.response(np.array([mu / 1j]))[0]) <= 1e-9
+    assert abs(1 + lp.response(np.array([(-0.5 + 2j) / 1j]))[0]) > 1e-2
+    with pytest.raises(ModelError, match="delay"):
+        continuous_predictor_loop(case.system, d.F, d.G, 0.0, f.num, f.den)
