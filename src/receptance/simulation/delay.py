@@ -208,6 +208,9 @@ def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
         pieces start at ``1``: zero length).
     live : ndarray of bool (total + 1, P, B)
         A packet is applied (``False``: none arrived yet, the input is 0).
+
+    ``P``, the pieces per step, is the most any step needs rounded up to a power of two
+    (the loop is compiled once per ``P``; the extra pieces have zero length).
     """
     B, K = tau.shape
     E = (np.arange(K) * dt)[None, :] / h + tau / h  # arrival, in base steps
@@ -229,6 +232,7 @@ def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
         hi = np.searchsorted(es, j + 1, side="left")
         P = max(P, int(np.max(hi - lo)) + 1)
         per_b.append((ks, es, lo, hi))
+    P = 1 << (P - 1).bit_length()  # 1, 2, 4, 8, ...: few loop structures to compile
     offset = np.zeros((total + 1, P, B), dtype=np.int64)
     start = np.ones((total + 1, P, B))
     live = np.zeros((total + 1, P, B), dtype=bool)

@@ -127,6 +127,17 @@ def linear_loop(case: Case, alpha_tau: float = 0.0,
     return new
 
 
+def _count(loop: LinearLoop, sigma_tol: float) -> int:
+    """:func:`unstable_count`, moving the contour a little where a multiplier lies on it
+    (at a stability boundary the winding number is not an integer)."""
+    for f in (1.0, 1.05, 0.95, 1.2):
+        try:
+            return unstable_count(loop, sigma_tol * f)
+        except DesignError:
+            continue
+    return unstable_count(loop, sigma_tol * 1.5)
+
+
 def constant_stable(case: Case | str, alpha_tau: Any, *, sigma_tol: float = 1e-3,
                     overrides: dict[str, Any] | None = None) -> np.ndarray:
     """Exact stability of the linear loop at each constant delay error ``alpha_tau``.
@@ -147,7 +158,7 @@ def constant_stable(case: Case | str, alpha_tau: Any, *, sigma_tol: float = 1e-3
     """
     case = linear_case(case)
     a = np.asarray(alpha_tau, dtype=float)
-    out = np.array([unstable_count(linear_loop(case, float(v), overrides), sigma_tol) == 0
+    out = np.array([_count(linear_loop(case, float(v), overrides), sigma_tol) == 0
                     for v in a.ravel()], dtype=bool)
     return out.reshape(a.shape)
 
@@ -231,7 +242,7 @@ def guaranteed_amplitude(case: Case | str, alpha_tau: float = 0.0, *,
     """
     case = linear_case(case)
     loop = linear_loop(case, alpha_tau, overrides)
-    if unstable_count(loop, sigma_tol) != 0:
+    if _count(loop, sigma_tol) != 0:
         return 0.0
     g = variation_gain(loop)
     Ts = loop.Ts
