@@ -32,6 +32,9 @@ nav:
       - Studies: api/studies.md
       - Run, report, plots: api/interface.md
       - Errors: api/errors.md
+      - Other modules: api/other.md
+hooks:
+  - mkdocs_hooks.py  # api/other.md: every module no page of docs/api/ shows
 plugins:
   - search
   - mkdocstrings:
