@@ -34,6 +34,7 @@ from receptance.studies.catalogue import (
     get_study,
     studies_for,
 )
+from receptance.studies.frequency import case_frequency
 from receptance.studies.printed import compare_printed
 from receptance.studies.runner import FigureFile, StudyResult, run_study
 from receptance.studies.summary import case_summary
@@ -97,6 +98,13 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
     kinds = [ps.get_figure_kind(spec.kind) for spec in study.figures]
     units = case_units(case)
     files: list[FigureFile] = []
+    views: list[Any] = []
+
+    def frequency() -> Any:  # the case's frequency views, computed once if drawn
+        if not views:
+            views.append(case_frequency(case))
+        return views[0]
+
     for spec, kind in zip(study.figures, kinds, strict=True):
         chosen = range(len(runs)) if spec.scenarios is None else spec.scenarios
         sel = [runs[k] for k in chosen]
@@ -110,7 +118,8 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
 
         fig = kind.draw(ps.FigureInput(
             kind=spec.kind, results=results, labels=labels, title=title, units=units,
-            layout=spec.layout, analyses=dict(analyses or {}), noise=noise))
+            layout=spec.layout, analyses=dict(analyses or {}), noise=noise,
+            frequency=frequency))
         if fig is None:
             continue
         stem = figure_stem(study, spec)  # descriptive; the figure's number as an alias

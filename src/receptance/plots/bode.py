@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
 from receptance.control.frequency import FrequencyResponse, Margins, loop_at_a_time
 from receptance.plots.registry import FigureInput, figure_kind
@@ -65,6 +66,17 @@ def _legend_below(fig: Figure, ax: Axes, ncols: int = 1) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
         fig.legend(handles, labels, loc="outside lower center", ncols=ncols)
+
+
+def _plain_log_labels(ax: Axes) -> None:
+    """Plain numbers (``2``, ``6``) on a log y-axis that spans less than two decades."""
+    lo, hi = ax.get_ylim()
+    if lo > 0 and hi / lo < 100:
+        fmt = ScalarFormatter()
+        fmt.set_scientific(False)
+        ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(fmt)
+        ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _axes_pair(height: float = 5.6) -> tuple[Figure, Axes, Axes]:
@@ -268,6 +280,7 @@ def plot_sensitivity(view: Any, *, title: str = "") -> Figure:
         ax_t.loglog(lv.T.omega, _gain(lv.T), color=color, ls=ls, label=_WORDS[name])
     for ax in (ax_s, ax_t):
         ax.axhline(1.0, color="k", lw=0.7)
+        _plain_log_labels(ax)
     what = "largest singular value of " if many else ""
     ax_s.set_ylabel(f"{what}|S| [-]" if not many else "sigma_max(S) [-]")
     ax_t.set_ylabel(f"{what}|T| [-]" if not many else "sigma_max(T) [-]")
@@ -361,7 +374,9 @@ def _register(name: str) -> None:
         if f.frequency is None:
             raise ValueError(f"the 'bode_{name}' figure needs the frequency views "
                              "(FigureInput.frequency)")
-        return FREQUENCY_FIGURES[name](f.frequency(), title=f.title)
+        # its own title: what the figure shows (the views are the case's design, not
+        # the runs of the study it is drawn with)
+        return FREQUENCY_FIGURES[name](f.frequency())
 
 
 for _name in FREQUENCY_FIGURES:

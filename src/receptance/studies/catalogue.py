@@ -17,6 +17,7 @@ from receptance.studies.cases import Case, load_case
 from receptance.studies.units import is_builtin
 
 __all__ = [
+    "FREQUENCY_FIGURES",
     "MAX_POINTS",
     "REFERENCES",
     "FigureSpec",
@@ -81,7 +82,9 @@ class FigureSpec:
     kind : str
         ``"states"`` (x and x'), ``"displacements"``, ``"velocities"``, ``"phase"``,
         ``"control"``, ``"estimates"``, ``"omega"``, ``"response_control"``,
-        ``"control_omega"``, ``"noise"``, ``"nyquist"``, ``"limit_cycle"``.
+        ``"control_omega"``, ``"noise"``, ``"nyquist"``, ``"limit_cycle"``; the frequency
+        views of the case's design ``"bode_open_loop"``, ``"bode_sensitivity"``,
+        ``"bode_receptance"``, ``"bode_filter"`` (:data:`FREQUENCY_FIGURES`).
     scenarios : tuple of int or None
         Indices of the study's scenarios drawn (None: all).
     layout : str
@@ -487,13 +490,36 @@ def studies_for(case: Case) -> list[Study]:
     """
     if is_builtin(case):
         if case.name == "case1":
-            return _case1_studies()
-        if case.name == "case2":
-            return _case2_studies()
-        if case.name == "case3":
-            return _case3_studies()
-        return _fix_range_kinds(_case4_studies(), {"4.46": "control", "4.48": "states"})
-    return _generic_studies(case)
+            out = _case1_studies()
+        elif case.name == "case2":
+            out = _case2_studies()
+        elif case.name == "case3":
+            out = _case3_studies()
+        else:
+            out = _fix_range_kinds(_case4_studies(), {"4.46": "control", "4.48": "states"})
+    else:
+        out = _generic_studies(case)
+    return _with_frequency_views(out, case)
+
+
+#: The frequency views drawn for every case (the design's loops, not a study's runs).
+FREQUENCY_FIGURES = (
+    FigureSpec("open_loop_bode", "", "bode_open_loop",
+               caption="our addition: the loop at the plant input of the case's design, "
+                       "delay-free, delayed and with the predictor; margins in the legend"),
+    FigureSpec("sensitivity_bode", "", "bode_sensitivity",
+               caption="our addition: |S| and |T| of the same loops"),
+)
+#: The study of each built-in case its frequency views go with (the delay's effect).
+_FREQUENCY_HOME = {"case1": "delay_no_compensation", "case3": "no_excitation",
+                   "case4": "limit_cycle"}
+
+
+def _with_frequency_views(studies: list[Study], case: Case) -> list[Study]:
+    """Append :data:`FREQUENCY_FIGURES` to the study that shows the delay's effect."""
+    home = _FREQUENCY_HOME.get(case.name, "nominal") if is_builtin(case) else "nominal"
+    return [dataclasses.replace(st, figures=st.figures + FREQUENCY_FIGURES)
+            if st.name == home else st for st in studies]
 
 
 def as_case(case: Case | str | Path) -> Case:

@@ -84,9 +84,11 @@ def test_every_frequency_figure_is_labelled_readable_and_inside_the_canvas(views
 def test_the_registered_bode_kinds_draw_the_case_figures(views):
     for kind in pb.FREQUENCY_FIGURES:
         k = ps.get_figure_kind(f"bode_{kind}")
-        fig = k.draw(ps.FigureInput(kind=k.name, results=[], labels=[], title="T",
+        fig = k.draw(ps.FigureInput(kind=k.name, results=[], labels=[], title="a study's",
                                     frequency=lambda: views["case1"]))
-        assert fig.get_suptitle() == "T"
+        want = pb.plot_case_frequency(views["case1"], kind)
+        assert fig.get_suptitle() == want.get_suptitle() and "case1" in fig.get_suptitle()
+        assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in want.axes]
         with pytest.raises(ValueError, match="frequency views"):
             k.draw(ps.FigureInput(kind=k.name, results=[], labels=[]))
 

@@ -146,12 +146,14 @@ def test_draw_study_files_and_captions(monkeypatch, tmp_path):
         FigureSpec("f2", "", "estimates", scenarios=(1,), caption="a note"),
         FigureSpec("f3", "4.16", "noise"),
         FigureSpec("f4", "4.40", "nyquist"),  # no analyses: skipped
+        FigureSpec("f5", "", "bode_sensitivity"),  # the case's frequency views
     ])
     files = pipeline.draw_study(load_case("case1"), result, tmp_path, ("png", "svg"))
     assert result.figures is files
-    assert [f.key for f in files] == ["f1", "f2", "f3"]
+    assert [f.key for f in files] == ["f1", "f2", "f3", "f5"]
     # descriptive names; a dissertation figure's key is an alias of the same file
-    assert [f.path.name for f in files] == ["fake_states.png", "f2.png", "fake_noise.png"]
+    assert [f.path.name for f in files] == ["fake_states.png", "f2.png", "fake_noise.png",
+                                            "f5.png"]
     for f in files:
         for ext in ("png", "svg"):
             assert (tmp_path / f"{f.key}.{ext}").samefile(f.path.with_suffix(f".{ext}"))
@@ -160,6 +162,7 @@ def test_draw_study_files_and_captions(monkeypatch, tmp_path):
         "Fig. 4.2 (case1, our run): T - (A) a; (B) b",
         "Extra (case1, our run): T - (B) b (a note)",
         "Fig. 4.16 (case1, our run): T",
+        "Extra (case1, our run): T",
     ]
 
 
