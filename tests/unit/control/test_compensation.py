@@ -450,3 +450,17 @@ def test_tracking_law_trades_noise_for_following_a_drift():
         steady.append(rms(r, np.full(r.t.size, 0.9)))
     assert drift[1] < 0.8 * drift[0]
     assert steady[1] > 2.0 * steady[0]
+
+
+def test_no_op_compensation_blocks_leave_todays_loop_unchanged():
+    """Infinite limits and zero widths: Test case I's loop to the last bit (both engines)."""
+    from tests.properties.test_engines import ARRAYS
+
+    noop = ["compensation.saturation={upper=[1e308],lower=[-1e308]}",
+            "compensation.backlash={right=[0.0]}"]
+    for compiled in (True, False):
+        a, _ = _case1_loop([], t_final=15.0, compiled=compiled)
+        b, cb = _case1_loop(noop, t_final=15.0, compiled=compiled)
+        assert cb.saturation is not None and cb.backlash is not None
+        for k in ARRAYS:
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
