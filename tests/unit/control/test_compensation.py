@@ -311,7 +311,7 @@ needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler"
 
 
 @needs_cc
-@pytest.mark.parametrize("combo", ["saturation", "backlash", "both+tracking", "fixed, no UIO"])
+@pytest.mark.parametrize("combo", ["both+tracking", "fixed, no UIO"])  # each: gcc once
 def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
     from receptance.control.export import CController, compile_c, export, load_export
 
