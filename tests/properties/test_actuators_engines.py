@@ -119,3 +119,32 @@ def test_vectors_and_per_scenario_interpreted_agree(monkeypatch):
 def test_true_plant_rejects_bad_actuators(sys1, kw, match):
     with pytest.raises(SimulationError, match=match):
         TruePlant(sys1, 0.0, **kw)
+
+
+def test_a_user_controller_object_sees_the_same_actuator():
+    """The loop around a controller object it calls back (the hook path) applies the same
+    actuator statements: equal to the packed loop to the oracle's tolerance."""
+    from receptance.control.controller import Controller
+
+    class Mine(Controller):
+        pass
+
+    case = load_case("case1")
+    s = case.simulation
+    nominal = build_plant(case, {})
+    plant = TruePlant(nominal.system, nominal.delay, saturation=SAT, backlash=BL,
+                      deadzone_schedule=SCHED)
+    runs = []
+    for cls in (None, Mine):
+        ctl = build_controller(case, compiled=False)
+        if cls is not None:
+            ctl.__class__ = cls
+        runs.append(simulate(plant, ctl, t_final=8.0, h=s.step, x0=s.x0, xdot0=s.xdot0,
+                             batch=3, engine="numpy"))
+    a, b = runs
+    from receptance.simulation.simulate import _pack_of
+
+    assert _pack_of(ctl, 3) is None  # the second ran through the hook
+    for k in ("x", "xdot", "v", "u_hat", "u_bar"):
+        np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=0, atol=1e-9, err_msg=k)
+    assert np.ptp(b.u_bar) > 0.1

@@ -26,6 +26,12 @@ Layout (each module imports only those above it)
 :mod:`~receptance.control.nonlinear.actuators`
     :func:`saturation`, :class:`Saturation`, :func:`backlash`, :class:`Backlash` (play
     operator), :class:`DeadZoneSchedule` (drifting break points) -- issue 14
+:mod:`~receptance.control.nonlinear.chains`
+    :class:`ActuatorChain` (dead zone -> saturation -> backlash, its harmonics),
+    :func:`saturation_describing_function`, :func:`backlash_describing_function`,
+    :func:`predict_chain_limit_cycles` (complex harmonic balance, every loop kind) -- issue 14
+:mod:`~receptance.control.nonlinear.cfsp_loop`
+    :func:`continuous_predictor_loop` (the continuous FSP's loop, model driven by ``v``)
 :mod:`~receptance.control.nonlinear.deadzone`
     :func:`dead_zone`, :class:`DeadZone`; :func:`exact_inverse` (3.2),
     :func:`smooth_inverse` (3.3-3.4), :func:`compensation_error`,
@@ -50,6 +56,15 @@ from receptance.control.nonlinear.actuators import (
     Saturation,
     backlash,
     saturation,
+)
+from receptance.control.nonlinear.cfsp_loop import continuous_predictor_loop
+from receptance.control.nonlinear.chains import (
+    ActuatorChain,
+    ChainLimitCycle,
+    ChainLimitCycles,
+    backlash_describing_function,
+    predict_chain_limit_cycles,
+    saturation_describing_function,
 )
 from receptance.control.nonlinear.deadzone import (
     CompensationErrorBound,
@@ -84,7 +99,10 @@ from receptance.control.nonlinear.loops import (
 )
 
 __all__ = [
+    "ActuatorChain",
     "Backlash",
+    "ChainLimitCycle",
+    "ChainLimitCycles",
     "CompensationErrorBound",
     "DeadZone",
     "DeadZoneNonlinearity",  # noqa: F822 - built lazily by __getattr__
@@ -97,8 +115,10 @@ __all__ = [
     "Saturation",
     "analyze_limit_cycles",
     "backlash",
+    "backlash_describing_function",
     "compensation_error",
     "compensation_error_bound",
+    "continuous_predictor_loop",
     "dead_zone",
     "dead_zone_harmonics",
     "delay_free_loop",
@@ -108,10 +128,12 @@ __all__ = [
     "loop_from_callable",
     "negative_inverse_describing_function",
     "nyquist_unstable_count",
+    "predict_chain_limit_cycles",
     "predict_limit_cycles",
     "predictor_loop",
     "sampled_loop",
     "saturation",
+    "saturation_describing_function",
     "smooth_inverse",
 ]
 
