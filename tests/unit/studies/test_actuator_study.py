@@ -42,3 +42,26 @@ def test_schedule_needs_the_dead_zone_and_loops_are_named():
     with pytest.raises(CaseFileError, match="predictor.kind"):
         case_loop(load_case("case1"), "predictor")
     assert case_loop(load_case("case4")).name == "predictor"
+
+
+@pytest.mark.parametrize(
+    ("sets", "words"),
+    [
+        (["plant.saturation.upper=[1.0]", "plant.saturation.lower=[0.5]"], "bracket zero"),
+        (["plant.backlash.right=[-0.1]"], ">= 0"),
+        (["plant.dead_zone_schedule.kind='table'", "plant.dead_zone_schedule.times=[0.0, 2.0, 1.0]",
+          "plant.dead_zone_schedule.right_table=[[0.1], [0.2], [0.3]]"], "strictly increasing"),
+    ],
+)
+def test_bad_actuator_keys_are_one_line_errors_at_the_cli(capsys, sets, words):
+    from receptance.cli import main
+
+    args = ["show", "case1"]
+    for s in sets:
+        args += ["--set", s]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 2
+    assert err.startswith("error:") and words in err and "\n" not in err
+    assert "Traceback" not in err
