@@ -135,3 +135,21 @@ def test_bode_command_bad_input_is_one_line_exit_2(capsys, tmp_path, args, match
     code, out, err = _run(capsys, "bode", *args, "--out", str(tmp_path))
     assert code == 2 and out == ""
     assert match in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("name", ["case1", "case3"])
+def test_predictor_delay_margin_predicts_the_true_delay_the_sampled_loop_tolerates(name):
+    """The FSP loop's delay margin (continuous idealisation, frequency domain) against the
+    exact lifted sampled-data loop of issue 15 with the true delay tau (1 + alpha_tau): the
+    boundary lies within one controller sample Ts of tau + DM (the ZOH costs about Ts / 2).
+    Case III: DM = 0.0221 s, i.e. alpha_tau = +0.22, between the +0.20 that the report's
+    simulation keeps stable and the +0.25 that diverges."""
+    from receptance.studies.delay import constant_stable
+
+    case = load_case(name)
+    Ts = float(case.compensation.Ts)
+    dm = case_frequency(case, loops=["predictor"], points=400).loops["predictor"] \
+        .margins[0].delay_margin
+    assert 0 < dm < case.delay
+    stable = constant_stable(case, [(dm - Ts) / case.delay, (dm + Ts) / case.delay])
+    assert [bool(s) for s in stable] == [True, False]
