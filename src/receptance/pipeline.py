@@ -5,8 +5,13 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import pickle
 import re
 import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,12 +49,100 @@ __all__ = [
     "CaseRun",
     "RunSummary",
     "draw_study",
+    "figure_workers",
     "metric_units",
     "run_cases",
 ]
 
 
 # ---------------------------------------------------------------------- figures
+def figure_workers() -> int:
+    """Processes that draw the figures of ``receptance run``.
+
+    Returns
+    -------
+    int
+        ``$RECEPTANCE_FIGURE_WORKERS`` when set, else the CPUs this process may use (at
+        most 4); 1 draws the figures in the calling process.
+
+    Raises
+    ------
+    CaseFileError
+        ``$RECEPTANCE_FIGURE_WORKERS`` is not a whole number.
+    """
+    env = os.environ.get("RECEPTANCE_FIGURE_WORKERS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            raise CaseFileError(
+                f"RECEPTANCE_FIGURE_WORKERS must be a whole number, got {env!r}") from None
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(4, cpus))
+
+
+def _draw_job(case: Case, result: StudyResult, out_dir: Path,
+              formats: tuple[str, ...]) -> list[FigureFile] | str:
+    """The figure files of a study, or why they could not be drawn (a worker's result: a
+    message pickles where some exceptions would not)."""
+    try:
+        return draw_study(case, result, out_dir, formats)
+    except Exception as exc:  # noqa: BLE001 - reported by run_cases; the other studies run
+        return _why(exc)
+
+
+def _draw_pickled(job: bytes) -> list[FigureFile] | str:
+    return _draw_job(*pickle.loads(job))
+
+
+class _Drawing:
+    """Draws the studies' figures while the next studies simulate.
+
+    With ``workers > 1`` and ``fork`` available, in that many forked worker processes (they
+    start with what this process imported, patched and compiled; a study's result travels
+    pickled); otherwise in this process, at once. :meth:`submit` returns a callable that
+    gives :func:`_draw_job`'s answer.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.pool: ProcessPoolExecutor | None = None
+        if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+            try:
+                self.pool = ProcessPoolExecutor(workers,
+                                                mp_context=multiprocessing.get_context("fork"))
+                self.pool.submit(int).result()  # fork now, before any other thread starts
+            except OSError:  # no processes to be had: draw here
+                self.close()
+
+    def submit(self, case: Case, result: StudyResult, out_dir: Path,
+               formats: tuple[str, ...]) -> Callable[[], list[FigureFile] | str]:
+        if self.pool is None:
+            files = _draw_job(case, result, out_dir, formats)
+            return lambda: files
+        try:
+            job = pickle.dumps((case, result, out_dir, formats), pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, AttributeError, TypeError):  # holds a closure: draw here
+            files = _draw_job(case, result, out_dir, formats)
+            return lambda: files
+        future = self.pool.submit(_draw_pickled, job)
+
+        def worker_files() -> list[FigureFile] | str:
+            try:
+                return future.result()
+            except Exception:  # noqa: BLE001 - a worker lost: draw it here
+                return _draw_job(case, result, out_dir, formats)
+
+        return worker_files
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = None
+
+
 def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
 
     nz = case.simulation.noise
@@ -269,12 +362,17 @@ def _case_tables(summary: dict[str, Any]) -> list[Any]:
 
     md = summary["model"]
     dz = md["dead_zone"]
-    tables = [Table("Model (nominal; the controller sees only this)", ["quantity", "value"], [
-        ["M", _mat(md["M"])], ["C", _mat(md["C"])], ["K", _mat(md["K"])], ["B", _mat(md["B"])],
-        ["input delay tau [s]", md["delay"]], ["units", md["units"]],
-        ["true dead zone b_r / b_l (magnitudes)",
-         "none" if dz is None else f"{_fmt(dz['right'])} / {_fmt(dz['left'])}"],
-    ])]
+    rows = [["source", md.get("source", "plant (M, C, K, B)")],
+            ["M", _mat(md["M"])], ["C", _mat(md["C"])], ["K", _mat(md["K"])],
+            ["B", _mat(md["B"])], ["input delay tau [s]", md["delay"]], ["units", md["units"]]]
+    true = md.get("true_plant")
+    if true is not None:  # plant.frf beside M, C, K: the simulated plant differs
+        rows += [[f"true plant {k} (simulated; not seen by the controller)", _mat(true[k])]
+                 for k in ("M", "C", "K", "B")]
+    rows.append(["true dead zone b_r / b_l (magnitudes)",
+                 "none" if dz is None else f"{_fmt(dz['right'])} / {_fmt(dz['left'])}"])
+    tables = [Table("Model the controller runs (designed from and predicted with)",
+                    ["quantity", "value"], rows)]
     d = summary["design"]
     if d is None:  # the design failed (summary["errors"] says why)
         tables.append(Table("Design of F, G (v = F x' + G x)", ["quantity", "value"],
@@ -411,6 +509,15 @@ def _report_sections(runs: list[CaseRun], root: Path) -> list[Any]:
     return sections
 
 
+def _why(exc: BaseException) -> str:
+    return str(exc) if isinstance(exc, ReceptanceError) else (
+        f"internal error: {type(exc).__name__}: {exc}")
+
+
+def _failure(case: str, study: str, exc: BaseException) -> str:
+    return f"{case}: {study}: {_why(exc)}"
+
+
 def run_cases(
     case_specs: Any = None,
     out_dir: str | Path = "receptance-results",
@@ -418,6 +525,7 @@ def run_cases(
     quick: bool = False,
     progress: bool = True,
     formats: tuple[str, ...] = ("png",),
+    workers: int | None = None,
 ) -> RunSummary:
     """Run every study of every case; write figures, ``report.html`` and ``summary.json``.
 
@@ -434,6 +542,9 @@ def run_cases(
         Show a progress bar over the studies (rich).
     formats : tuple of str
         Figure formats; the report uses the first (PNG by default), e.g. ``("png", "svg")``.
+    workers : int, optional
+        Processes drawing the figures while the next studies simulate (default
+        :func:`figure_workers`); 1 draws them in this process, after each study.
 
     Returns
     -------
@@ -456,6 +567,7 @@ def run_cases(
     taken: set[str] = set()
     plan = [(c, _folder(c.name, taken), studies_for(c)) for c in cases]
     total = sum(len(st) for _, _, st in plan)
+    drawing = _Drawing(1 if total < 2 else figure_workers() if workers is None else workers)
     bar = task = None
     if progress:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -468,6 +580,9 @@ def run_cases(
     figures: list[Path] = []
     errors: list[str] = []
     units = {folder: metric_units(case) for case, folder, _ in plan}
+    # (errors of the case, its results, study, result, its figure files when drawn)
+    pending: list[tuple[list[str], dict[str, StudyResult], str, StudyResult,
+                        Callable[[], list[FigureFile] | str]]] = []
     try:
         for case, folder, studies in plan:
             try:
@@ -484,17 +599,14 @@ def run_cases(
                     bar.update(task, description=f"{case.name}: {st.name}")
                 try:
                     res = run_study(case, st.name, quick=quick)
-                    draw_study(case, res, out / folder, formats)
+                    drawn = drawing.submit(case, res, out / folder, formats)
                 except Exception as exc:  # noqa: BLE001 - reported; the other studies run
-                    why = str(exc) if isinstance(exc, ReceptanceError) else (
-                        f"internal error: {type(exc).__name__}: {exc}")
-                    msg = f"{case.name}: {st.name}: {why}"
+                    msg = _failure(case.name, st.name, exc)
                     case_errors.append(msg)
                     errors.append(msg)
                 else:
                     results[st.name] = res
-                    for f in res.figures:
-                        figures += [f.path.with_suffix(f".{fmt}") for fmt in formats]
+                    pending.append((case_errors, results, st.name, res, drawn))
                 if bar is not None:
                     bar.advance(task)
             if is_builtin(case) and "limit_cycle" in results:
@@ -506,7 +618,19 @@ def run_cases(
                 errors += new
                 summary["printed_vs_computed"] = rows
             runs.append(CaseRun(case.name, folder, summary, results, case_errors))
+        for case_errors, results, name, res, drawn in pending:
+            got = drawn()
+            if isinstance(got, str):
+                msg = f"{res.case}: {name}: {got}"
+                case_errors.append(msg)
+                errors.append(msg)
+                del results[name]
+            else:
+                res.figures = got
+                for f in got:
+                    figures += [f.path.with_suffix(f".{fmt}") for fmt in formats]
     finally:
+        drawing.close()
         if bar is not None:
             bar.stop()
     wall = time.perf_counter() - t0
