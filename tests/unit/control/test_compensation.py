@@ -240,29 +240,40 @@ COMBOS = {
     "both+tracking": dict(sat=(0.5, -0.45, 1.0), bl=(0.1, 0.15, 0.5), forgetting=0.9),
     "tracking": dict(forgetting=0.8),
     "fixed, no UIO": dict(sat=(0.4, -0.3, 0.0), bl=(0.1, 0.1, 0.0), fixed=True),
+    # two inputs (the rings' per-input slots), the discrete FSP (its model driven by v)
+    "case2 both+tracking": dict(case="case2", sat=(0.1, -0.08, 1.0), bl=(0.02, 0.03, 0.5),
+                                forgetting=0.9),
+    "case4 both": dict(case="case4", sat=(0.5, -0.45, 1.0), bl=(0.1, 0.15, 0.5)),
 }
 
 
 def _compensated(compiled, sat=None, bl=None, forgetting=None, fixed=False,
-                 inverse="exact"):
+                 inverse="exact", case="case1"):
     from receptance.studies.build import build_controller, build_estimator, controller_period
     from receptance.studies.cases import load_case
 
-    case = load_case("case1")
+    case = load_case(case)
     base = build_controller(case, compiled=compiled)
     Ts = controller_period(case)
+    m = case.m
+
+    def per(v):
+        return np.full(m, v)
+
     if fixed:
-        est = FixedBreakPoints(0.3, 0.25)
+        est = FixedBreakPoints(per(0.3), per(0.25))
     else:
         est = build_estimator(case, Ts)
         if forgetting is not None:
-            est = UIOEstimator(est.Ad, est.Bd, est.d, Ts, 1.0, 1.0, 1.4, 1.4,
-                               Bd_pinv=est.Bd_pinv, forgetting=forgetting)
+            est = UIOEstimator(est.Ad, est.Bd, est.d, Ts, per(1.0), per(1.0), per(1.4),
+                               per(1.4), Bd_pinv=est.Bd_pinv, forgetting=forgetting)
     return Controller(
         base.F, base.G, Ts, predictor=base.predictor, estimator=est, inverse=inverse,
         compiled=compiled,
-        saturation=None if sat is None else SaturationHandling(sat[0], sat[1], gain=sat[2]),
-        backlash=None if bl is None else BacklashInverse(bl[0], bl[1], gain=bl[2]))
+        saturation=None if sat is None else SaturationHandling(per(sat[0]), per(sat[1]),
+                                                               gain=sat[2]),
+        backlash=None if bl is None else BacklashInverse(per(bl[0]), per(bl[1]),
+                                                         gain=bl[2]))
 
 
 def _drive(ctls, steps, seed=3, batch=2):
@@ -271,7 +282,8 @@ def _drive(ctls, steps, seed=3, batch=2):
         c.reset(batch)
     out = []
     for _ in range(steps):
-        x, xd = 0.8 * rng.normal(size=(batch, 2)), 0.8 * rng.normal(size=(batch, 2))
+        n = ctls[0].n
+        x, xd = 0.8 * rng.normal(size=(batch, n)), 0.8 * rng.normal(size=(batch, n))
         out.append([c.step(x, xd) for c in ctls])
     return out
 
@@ -311,7 +323,8 @@ needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler"
 
 
 @needs_cc
-@pytest.mark.parametrize("combo", ["both+tracking", "fixed, no UIO"])  # each: gcc once
+@pytest.mark.parametrize("combo", ["both+tracking", "fixed, no UIO", "case2 both+tracking",
+                                   "case4 both"])  # each: gcc once
 def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
     from receptance.control.export import CController, compile_c, export, load_export
 
@@ -325,7 +338,7 @@ def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
     rng = np.random.default_rng(11)
     moved = 0.0
     for _ in range(700):
-        x, xd = 0.8 * rng.normal(size=2), 0.8 * rng.normal(size=2)
+        x, xd = 0.8 * rng.normal(size=ctl.n), 0.8 * rng.normal(size=ctl.n)
         u = ctl.step(x[None], xd[None])[0]
         np.testing.assert_array_equal(c.step(x, xd), u)
         np.testing.assert_array_equal(back.step(x[None], xd[None])[0], u)
@@ -334,9 +347,9 @@ def test_c_export_equals_the_compiled_step_bit_for_bit(tmp_path, combo):
     d = json.loads(js.read_text())
     kw = COMBOS[combo]
     if "sat" in kw:
-        assert d["saturation"]["upper"] == [kw["sat"][0]]
+        assert d["saturation"]["upper"] == [kw["sat"][0]] * ctl.m
     if "bl" in kw:
-        assert d["backlash"]["left"] == [kw["bl"][1]]
+        assert d["backlash"]["left"] == [kw["bl"][1]] * ctl.m
 
 
 # ------------------------------------------------------------------- the closed loop
