@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from receptance.control.controller import Controller
 from receptance.errors import SimulationError
-from receptance.simulation.delay import DelayVariation, schedule
+from receptance.simulation.delay import DelayVariation, plan, schedule
 from receptance.simulation.simulate import TruePlant, simulate
 
 
@@ -35,6 +35,11 @@ def test_schedule_applies_the_packet_the_network_would(taus, c, order):
     K = tau.shape[1]
     total = (K - 1) * c + 8
     offset, start, live = schedule(tau, c * h, h, c, total, order)
+    pl = plan(tau, c * h, h, c, total, order)
+    for j0, j1 in ((0, 3), (3, total + 1), (5, 5)):  # a run's chunks: the same rows
+        for got, want in zip(pl.rows(j0, j1), (offset, start, live), strict=True):
+            np.testing.assert_array_equal(got, want[j0:j1])
+    assert pl.max_offset == offset.max()
     a = np.arange(K) * c * h + tau[0]
     for j in range(total + 1):
         for f in np.linspace(0.0, 0.999, 7):

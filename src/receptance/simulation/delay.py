@@ -16,9 +16,9 @@ Both give non-decreasing switch times ``e_k``; over a base step ``[j h, (j + 1) 
 plant input is piecewise constant, ``P`` pieces at most, and the exact ZOH step is
 ``xi+ = Ad xi + sum_p G_p u[k_p]`` with ``G_p = Gamma(h - t_p) - Gamma(h - t_{p+1})``
 (``t_p`` the start of piece ``p`` in the step, ``Gamma(s) = int_0^s e^(A r) dr Bu``), no
-interpolation: :func:`schedule` computes the packets and switch times,
-:func:`piece_matrices` the ``G_p``; the loop (:mod:`receptance.simulation.loop`) reads both
-per step. Before the first packet arrives the plant input is 0.
+interpolation: :func:`schedule` computes the packets and switch times (:func:`plan`: chunk
+by chunk), :func:`piece_matrices` the ``G_p``; the loop (:mod:`receptance.simulation.loop`)
+reads both per step. Before the first packet arrives the plant input is 0.
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ import numpy as np
 
 from receptance.errors import SimulationError
 
-__all__ = ["KINDS", "ORDERS", "DelayVariation", "piece_matrices", "schedule"]
+__all__ = ["KINDS", "ORDERS", "DelayVariation", "PacketPlan", "piece_matrices", "plan",
+           "schedule"]
 
 #: profile kinds
 KINDS = ("constant", "step", "ramp", "sine", "jitter", "table")
@@ -185,6 +186,120 @@ class DelayVariation:
         return tau
 
 
+@dataclass(frozen=True)
+class PacketPlan:
+    """When each packet is in force, per scenario; the pieces of any range of steps.
+
+    Built by :func:`plan`; :meth:`rows` gives what :func:`schedule` gives for the steps
+    ``j0 <= j < j1`` only (a run computes them chunk by chunk).
+
+    Attributes
+    ----------
+    packets : list of (ndarray of int, ndarray)
+        Per scenario: the packets ever applied and their switch instants [base steps],
+        increasing.
+    pieces : int
+        ``P``: pieces per step (the most any step needs, rounded up to a power of two).
+    c_steps : int
+        Base steps per packet.
+    max_offset : int
+        The largest line offset of any piece (the delay line's length - 1).
+    """
+
+    packets: list[tuple[np.ndarray, np.ndarray]]
+    pieces: int
+    c_steps: int
+    max_offset: int
+
+    def rows(self, j0: int, j1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(offset, start, live)`` of the steps ``j0:j1``, each (j1 - j0, P, B).
+
+        Parameters
+        ----------
+        j0, j1 : int
+            Steps ``j0 <= j < j1``.
+
+        Returns
+        -------
+        tuple of ndarray
+            As :func:`schedule`, rows ``j - j0``.
+        """
+        P, c, B = self.pieces, self.c_steps, len(self.packets)
+        j = np.arange(j0, j1)
+        S = j.size
+        offset = np.zeros((S, P, B), dtype=np.int64)
+        start = np.ones((S, P, B))
+        live = np.zeros((S, P, B), dtype=bool)
+        for b, (ks, es) in enumerate(self.packets):
+            lo, hi = _bounds(es, j)
+            kp = np.where(lo > 0, ks[np.maximum(lo - 1, 0)], -1)
+            ok = lo > 0
+            start[:, 0, b] = 0.0
+            for p in range(P):
+                if p > 0:
+                    idx = lo + p - 1
+                    valid = idx < hi
+                    ic = np.minimum(idx, ks.size - 1)
+                    kp = np.where(valid, ks[ic], kp)
+                    ok = ok | valid
+                    start[:, p, b] = np.where(valid, es[ic] - j, 1.0)
+                live[:, p, b] = ok
+                offset[:, p, b] = np.where(ok, j - kp * c, 0)
+        return offset, start, live
+
+
+def _bounds(es: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Packets switched in before step ``j`` (``lo``) and before its end (``hi``)."""
+    return np.searchsorted(es, j, side="right"), np.searchsorted(es, j + 1, side="left")
+
+
+def plan(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
+         order: str) -> PacketPlan:
+    """The packets' switch instants of a run (see :func:`schedule`).
+
+    Parameters
+    ----------
+    tau : ndarray (B, K)
+        Delay of packet ``k`` (sent at ``k dt``, base step ``k c_steps``).
+    dt, h : float
+        Controller period and base step [s] (``dt = c_steps h``).
+    c_steps : int
+    total : int
+        Base steps of the run (``0 <= j <= total``).
+    order : {"newest", "fifo"}
+
+    Returns
+    -------
+    PacketPlan
+    """
+    B, K = tau.shape
+    E = (np.arange(K) * dt)[None, :] / h + tau / h  # arrival, in base steps
+    if order == "newest":
+        E = np.minimum.accumulate(E[:, ::-1], axis=1)[:, ::-1]
+    else:
+        E = np.maximum.accumulate(E, axis=1)
+    R = np.rint(E)
+    E = np.where(np.abs(E - R) < _SNAP * np.maximum(1.0, np.abs(E)), R, E)
+    j = np.arange(total + 1)
+    packets = []
+    P, longest = 1, 0
+    for b in range(B):
+        e = E[b]
+        keep = np.ones(K, dtype=bool)
+        keep[:-1] = e[:-1] < e[1:]  # of packets applied at the same instant, the newest
+        ks, es = np.flatnonzero(keep), e[keep]
+        lo, hi = _bounds(es, j)
+        P = max(P, int(np.max(hi - lo)) + 1)
+        # the oldest packet a step reads: the one in force at its start, else its first
+        seen = (lo > 0) | (lo < hi)
+        if np.any(seen):
+            idx = np.minimum(np.where(lo > 0, lo - 1, lo), ks.size - 1)
+            longest = max(longest, int(np.max((j - ks[idx] * c_steps)[seen])))
+        packets.append((ks, es))
+    P = 1 << (P - 1).bit_length()  # 1, 2, 4, 8, ...: few loop structures to compile
+    return PacketPlan(packets, P, int(c_steps), longest)
+
+
 def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
              order: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pieces of every base step: packet line offsets, start fractions, applied or not.
@@ -195,6 +310,8 @@ def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
         Delay of packet ``k`` (sent at ``k dt``, base step ``k c_steps``).
     dt, h : float
         Controller period and base step [s] (``dt = c_steps h``).
+    c_steps : int
+        Base steps per packet.
     total : int
         Base steps of the run (``0 <= j <= total``).
     order : {"newest", "fifo"}
@@ -210,48 +327,10 @@ def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
         A packet is applied (``False``: none arrived yet, the input is 0).
 
     ``P``, the pieces per step, is the most any step needs rounded up to a power of two
-    (the loop is compiled once per ``P``; the extra pieces have zero length).
+    (the loop is compiled once per ``P``; the extra pieces have zero length). A run
+    computes the same rows chunk by chunk (:func:`plan`, :meth:`PacketPlan.rows`).
     """
-    B, K = tau.shape
-    E = (np.arange(K) * dt)[None, :] / h + tau / h  # arrival, in base steps
-    if order == "newest":
-        E = np.minimum.accumulate(E[:, ::-1], axis=1)[:, ::-1]
-    else:
-        E = np.maximum.accumulate(E, axis=1)
-    R = np.rint(E)
-    E = np.where(np.abs(E - R) < _SNAP * np.maximum(1.0, np.abs(E)), R, E)
-    j = np.arange(total + 1)
-    per_b = []
-    P = 1
-    for b in range(B):
-        e = E[b]
-        keep = np.ones(K, dtype=bool)
-        keep[:-1] = e[:-1] < e[1:]  # of packets applied at the same instant, the newest
-        ks, es = np.flatnonzero(keep), e[keep]
-        lo = np.searchsorted(es, j, side="right")
-        hi = np.searchsorted(es, j + 1, side="left")
-        P = max(P, int(np.max(hi - lo)) + 1)
-        per_b.append((ks, es, lo, hi))
-    P = 1 << (P - 1).bit_length()  # 1, 2, 4, 8, ...: few loop structures to compile
-    offset = np.zeros((total + 1, P, B), dtype=np.int64)
-    start = np.ones((total + 1, P, B))
-    live = np.zeros((total + 1, P, B), dtype=bool)
-    for b, (ks, es, lo, hi) in enumerate(per_b):
-        k_prev = np.where(lo > 0, ks[np.maximum(lo - 1, 0)], -1)
-        start[:, 0, b] = 0.0
-        kp = k_prev
-        ok_prev = lo > 0
-        for p in range(P):
-            if p > 0:
-                idx = lo + p - 1
-                valid = idx < hi
-                ic = np.minimum(idx, ks.size - 1)
-                kp = np.where(valid, ks[ic], kp)
-                ok_prev = ok_prev | valid
-                start[:, p, b] = np.where(valid, es[ic] - j, 1.0)
-            live[:, p, b] = ok_prev
-            offset[:, p, b] = np.where(ok_prev, j - kp * c_steps, 0)
-    return offset, start, live
+    return plan(tau, dt, h, c_steps, total, order).rows(0, total + 1)
 
 
 def _gamma(A: np.ndarray, Bu: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -663,7 +663,7 @@ class _Run:
         PBd = np.array(np.moveaxis(Bd[sl, :, m:], 0, -1), order="C")
         L = int(D.max()) + (2 if frac else 1)
         if self.tv is not None:
-            L = max(L, int(self.tv[0].max()) + 1)
+            L = max(L, self.tv[0].max_offset + 1)
         self.state = (np.array(xi.T, order="C"), np.zeros((m, B)), np.zeros((L, m, B)))
         self.plant_arrays = (PAd, PBu, PBp, PBd, np.array(D, dtype=np.int64),
                              np.array(right.T, order="C"), np.array(left.T, order="C"))
@@ -691,7 +691,7 @@ class _Run:
         kw = dict(shared=shared, has_noise=nidx.shape[0] > 0, frac=frac,
                   dout=output_disturbance is not None, din=input_disturbance is not None,
                   reference=method == "reference",
-                  **({"tv": self.tv[0].shape[1]} if self.tv is not None else {}))
+                  **({"tv": self.tv[0].pieces} if self.tv is not None else {}))
         if self.act is not None:
             kw.update(psat=plant.saturation is not None, pbl=plant.backlash is not None,
                       pdzs=plant.schedule is not None)
@@ -721,24 +721,24 @@ class _Run:
         return (hi, lo, br, bl, y0)
 
     def _delay_pieces(self, Bd: np.ndarray, total: int) -> tuple:
-        """A time-varying delay: ``(offset, start, live, systems, mean steps)`` of the run."""
+        """A time-varying delay: ``(packet plan, systems, mean delay in steps)`` of the run."""
         plant, B, h, c = self.plant, self.B, self.h, self.c_steps
         var = plant.delay_variation
         t = np.arange(total // c + 1) * (c * h)  # packets: one per controller call
         scale = np.broadcast_to(1.0 + plant.alpha["alpha_tau"], (B,)).astype(float)
         tau = var.delays(t, plant.true_delay(B), scale)
-        offset, start, live = dly.schedule(tau, c * h, h, c, total, var.order)
+        packets = dly.plan(tau, c * h, h, c, total, var.order)
         m = self.m
         count = B if plant.varies else 1
         systems = [(A, Bu[:, :m]) for A, Bu in (plant.continuous(b) for b in range(count))]
         self.Bd_u = np.array(np.broadcast_to(Bd[:, :, :m], (B, Bd.shape[1], m)))
-        return offset, start, live, systems, tau.mean(axis=1) / h
+        return packets, systems, tau.mean(axis=1) / h
 
     def _delay_args(self, j0: int, j1: int) -> tuple[np.ndarray, np.ndarray]:
         """Line offsets and piece matrices of the steps ``j0:j1`` (``dq``, ``dg``)."""
-        offset, start, live, systems, _ = self.tv
-        dq = np.ascontiguousarray(offset[j0:j1])
-        dg = dly.piece_matrices(start[j0:j1], live[j0:j1], self.h, self.Bd_u, systems)
+        packets, systems, _ = self.tv
+        dq, start, live = packets.rows(j0, j1)
+        dg = dly.piece_matrices(start, live, self.h, self.Bd_u, systems)
         return dq, dg
 
     def _reference_step(self) -> Any:
@@ -848,7 +848,7 @@ class _Run:
         div, div_at, div_step = self.flags
         chunk = max(1, min(total + 1, 4096))
         if self.tv is not None:  # the pieces' matrices of a chunk: at most ~16 MB
-            G = self.tv[0].shape[1] * 2 * self.n * self.m * B
+            G = self.tv[0].pieces * 2 * self.n * self.m * B
             chunk = max(1, min(chunk, 2_000_000 // G))
         bar = task = None
         if progress:
@@ -893,7 +893,7 @@ class _Run:
             diverged_at=div_at,
             h=float(h),
             Ts=float(self.controller.Ts),
-            delay_steps=self.D + self.eps if self.tv is None else self.tv[4],
+            delay_steps=self.D + self.eps if self.tv is None else self.tv[2],
             info=info,
             **rec,
         )
