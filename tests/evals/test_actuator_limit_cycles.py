@@ -3,7 +3,8 @@
 Test case IV without compensation (the discrete FSP loop of ERRATA E16): the dead zone alone,
 in series with an asymmetric saturation, with a backlash, and with both. The describing
 function neglects the harmonics the structure does not filter: the first-harmonic amplitude
-of the simulated v is within 6 % of the prediction and its frequency within 1 %.
+of the simulated v is within 6 % of the prediction (and within the measured filtered-harmonic
+ratio of the cycle) and its frequency within 1 %.
 """
 
 import matplotlib
@@ -36,6 +37,8 @@ def test_case4_chain_limit_cycles_match_harmonic_balance(tmp_path):
         assert row["amplitude_error"] <= 0.06, (row["label"], row["amplitude_error"])
         assert row["omega_error"] <= 0.01, (row["label"], row["omega_error"])
         assert row["simulated"]["first_harmonic"] > 0.5  # a real oscillation
+        # the error is within the measured filter hypothesis (filtered higher harmonics)
+        assert row["amplitude_error"] <= row["best"].harmonic_ratio, row["label"]
     # the backlash's lag raises the frequency and the amplitude of the cycle
     dz, bl = rows[0], rows[2]
     assert bl["best"].omega > dz["best"].omega and bl["best"].amplitude > dz["best"].amplitude
@@ -72,6 +75,8 @@ def test_case4_backlash_sweep_follows_the_describing_function(tmp_path):
     assert np.all(np.diff(pa) > 0) and np.all(np.diff(sa) > 0)
     assert np.all(np.diff(pw) > 0) and np.all(np.diff(sw) > 0)
     assert np.max(np.abs(pa - sa) / pa) <= 0.04
+    ratio = np.array([r["best"].harmonic_ratio for r in rows])
+    assert np.all(np.abs(pa - sa) / pa <= ratio)
     assert np.max(np.abs(pw - sw) / pw) <= 0.005
     plot_chain_sweep(rows, widths, "total play b (pdl)").savefig(tmp_path / "sweep.png")
 

@@ -223,3 +223,15 @@ def test_continuous_predictor_loop_closes_on_the_delay_free_poles():
     assert abs(1 + lp.response(np.array([(-0.5 + 2j) / 1j]))[0]) > 1e-2
     with pytest.raises(ModelError, match="delay"):
         continuous_predictor_loop(case.system, d.F, d.G, 0.0, f.num, f.den)
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_steady_output_harmonics_equal_the_quadrature(chain):
+    for A, bias in ((1.7, 0.2), (3.0, -0.4)):
+        h = chain.harmonics(A, bias)
+        assert abs(chain.harmonic(A, 1, bias) - complex(np.squeeze(h.N)) * A) <= 1e-5
+        th = np.linspace(0, 2 * np.pi, 4001)
+        y = chain.steady_output(th, A, bias)
+        # it is periodic and the play operator leaves it unchanged (a fixed point)
+        again = chain.apply(bias + A * np.sin(np.concatenate([th, th])), initial=y[-1])
+        np.testing.assert_allclose(again[-th.size:], y, atol=1e-12)

@@ -262,6 +262,58 @@ class ActuatorChain:
         h = self.harmonics(A, bias)
         return h.N if self.backlash is not None else h.N.real
 
+    def steady_output(self, theta: Any, A: float, bias: float = 0.0) -> np.ndarray:
+        """The chain's periodic output for the input ``bias + A sin(theta)``.
+
+        Static part: ``g(bias + A sin theta)``; with backlash the explicit play output of the
+        module docstring (``theta`` in any range; periodic).
+
+        Parameters
+        ----------
+        theta : array_like
+            Angles [rad].
+        A : float
+            Amplitude, > 0.
+        bias : float, optional
+
+        Returns
+        -------
+        ndarray
+        """
+        th = np.asarray(theta, dtype=float)
+        g = self.static(bias + A * np.sin(th))
+        if self.backlash is None:
+            return g
+        br, bl = self.backlash
+        gmax, gmin = float(self.static(bias + A)), float(self.static(bias - A))
+        if gmax - gmin <= br + bl:
+            return np.full_like(g, 0.5 * (gmax - br + gmin + bl))
+        ph = np.mod(th + np.pi / 2, 2 * np.pi)  # 0 .. pi: rising
+        return np.where(ph <= np.pi, np.maximum(g - br, gmin + bl), np.minimum(g + bl, gmax - br))
+
+    def harmonic(self, A: float, k: int, bias: float = 0.0, samples: int = 4096) -> complex:
+        """The ``k``-th harmonic ``(b_k + j a_k)`` of the steady output (FFT of ``samples``).
+
+        Parameters
+        ----------
+        A : float
+            Amplitude, > 0.
+        k : int
+            Harmonic number, >= 1.
+        bias : float, optional
+        samples : int, optional
+            Points per period (the rule is exact to rounding for ``k`` well below it, up to
+            the kinks' error ``O(1/samples^2)``).
+
+        Returns
+        -------
+        complex
+            ``b_k + j a_k``: the phasor of ``a_k cos(k theta) + b_k sin(k theta)``.
+        """
+        th = 2 * np.pi * (np.arange(int(samples)) + 0.5) / int(samples)
+        y = self.steady_output(th, float(A), float(bias))
+        return complex(2 * np.mean(y * np.sin(k * th)) + 2j * np.mean(y * np.cos(k * th)))
+
     def _static_closed(self, a: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and b1 of the static part as sums of clips."""
         ident_mean, ident_b1 = B, a
@@ -340,6 +392,10 @@ class ChainLimitCycle:
     locally_stable : bool
         Loeb's criterion (complex form).
     stability_method : {"nyquist", "loeb"}
+    harmonic_ratio : float
+        The filter hypothesis measured: ``max_k |L(j k omega) c_k| / |L(j omega) c_1|`` over
+        the harmonics ``k = 2..5`` of the chain's output (those below the Nyquist frequency
+        of a sampled loop); the first-harmonic amplitude error is of this order.
     """
 
     omega: float
@@ -350,6 +406,7 @@ class ChainLimitCycle:
     residual: float
     locally_stable: bool = True
     stability_method: str = "loeb"
+    harmonic_ratio: float = float("nan")
 
     @property
     def period(self) -> float:
@@ -360,7 +417,9 @@ class ChainLimitCycle:
         """JSON-ready."""
         N = complex(self.describing_function)
         return {"omega": self.omega, "amplitude": self.amplitude, "bias": self.bias,
-                "N": [N.real, N.imag], "stable": self.stable, "residual": self.residual}
+                "N": [N.real, N.imag], "stable": self.stable, "residual": self.residual,
+                "stability_method": self.stability_method,
+                "harmonic_ratio": self.harmonic_ratio}
 
 
 @dataclass(frozen=True)
@@ -572,8 +631,13 @@ def predict_chain_limit_cycles(
                 method = "nyquist"
             except (DesignError, ModelError):  # a pole on the contour: Loeb only
                 pass
-        found.append(ChainLimitCycle(omega=float(w), amplitude=A, bias=balanced(A),
+        B0 = balanced(A)
+        c1 = abs(chain.harmonic(A, 1, B0)) * abs(complex(loop(np.array([w]))[0]))
+        ratios = [abs(chain.harmonic(A, k, B0)) * abs(complex(loop(np.array([k * w]))[0])) / c1
+                  for k in range(2, 6) if not loop.is_discrete or k * w < np.pi / loop.Ts]
+        found.append(ChainLimitCycle(omega=float(w), amplitude=A, bias=B0,
                                      describing_function=N(A), stable=stable, residual=res,
-                                     locally_stable=locally, stability_method=method))
+                                     locally_stable=locally, stability_method=method,
+                                     harmonic_ratio=float(max(ratios, default=float("nan")))))
     found.sort(key=lambda c: c.omega)
     return ChainLimitCycles(chain=chain, loop=loop, limit_cycles=found)
