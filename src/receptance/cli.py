@@ -246,7 +246,8 @@ def bode(
         "--loop", help="delay-free | delayed | predictor (repeatable; default: all the case has)."
     )] = None,
     figure: Annotated[list[str] | None, typer.Option(
-        "--figure", help="receptance | open_loop | sensitivity | filter (repeatable; default all)."
+        "--figure", help="receptance | open_loop | nyquist | sensitivity | filter (repeatable; "
+        "default all)."
     )] = None,
     wmin: Annotated[float | None, typer.Option(help="Lowest frequency [rad/s].")] = None,
     wmax: Annotated[float | None, typer.Option(help="Highest frequency [rad/s].")] = None,

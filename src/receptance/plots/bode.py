@@ -5,15 +5,16 @@
 * :func:`plot_receptance` -- ``|H_ij(jw)|`` and phase of a case.
 * :func:`plot_open_loops` -- ``L(jw)`` delay-free, delayed and with the predictor, the
   crossovers marked and the margins in the legend.
+* :func:`plot_nyquist_loops` -- the same loops in the complex plane around ``-1``.
 * :func:`plot_sensitivity` -- ``|S|`` and ``|T|`` of the same loops (the largest singular
   value for several inputs).
 * :func:`plot_filter` -- the predictor's filter ``phi`` and ``1 - phi e^{-s tau}``.
 * :func:`plot_case_frequency` -- one of them by name, for a
   :class:`~receptance.studies.frequency.CaseFrequency`.
 
-The figure kinds ``bode_receptance``, ``bode_open_loop``, ``bode_sensitivity`` and
-``bode_filter`` are registered for :class:`~receptance.plots.registry.FigureInput`
-with a ``frequency`` callable.
+The figure kinds ``bode_receptance``, ``bode_open_loop``, ``bode_nyquist``,
+``bode_sensitivity`` and ``bode_filter`` are registered for
+:class:`~receptance.plots.registry.FigureInput` with a ``frequency`` callable.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ __all__ = [
     "plot_bode",
     "plot_case_frequency",
     "plot_filter",
+    "plot_nyquist_loops",
     "plot_open_loops",
     "plot_receptance",
     "plot_sensitivity",
@@ -329,10 +331,63 @@ def plot_filter(view: Any, *, title: str = "") -> Figure | None:
     return fig
 
 
+@styled
+def plot_nyquist_loops(view: Any, *, input_index: int = 0, title: str = "") -> Figure:
+    """Nyquist diagram of the loop at the plant input: delay-free, delayed, with the predictor.
+
+    ``L(jw)`` for ``w > 0`` (solid or as in the Bode figure) and its mirror image for
+    ``w < 0`` (thin), the critical point ``-1`` and the unit circle; the view is centred on
+    ``-1`` (an undamped mode sends the curve to infinity). The legend gives each loop's
+    distance ``min |1 + L|`` from ``-1``.
+
+    Parameters
+    ----------
+    view : CaseFrequency
+    input_index : int
+        The input whose loop is drawn (the others closed) when there are several.
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(WIDTH, 6.4), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    reach = 2.0
+    for name, lv in view.loops.items():
+        color, ls = _STYLES[name]
+        L = loop_at_a_time(lv.loop, input_index).values[:, 0, 0]
+        m = lv.margins[input_index]
+        tag = "" if lv.stable is not False else ", closed loop unstable"
+        ax.plot(L.real, L.imag, color=color, ls=ls,
+                label=f"{_WORDS[name]}: min |1 + L| = {m.stability_margin:.3g}{tag}")
+        ax.plot(L.real, -L.imag, color=color, ls=ls, lw=0.6, alpha=0.4)
+        if np.isfinite(m.phase_crossover):
+            reach = max(reach, 1.2 / m.gain_margin if m.gain_margin > 0 else reach)
+    reach = min(reach, 10.0)
+    t = np.linspace(0.0, 2 * np.pi, 361)
+    ax.plot(np.cos(t), np.sin(t), color="0.5", lw=0.7, ls=":")
+    ax.plot([-1.0], [0.0], "+", color="k", ms=12, mew=1.8)
+    ax.annotate("-1", (-1.0, 0.0), xytext=(-6, 6), textcoords="offset points", ha="right")
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.axvline(0.0, color="0.6", lw=0.6)
+    ax.set_xlim(-1.0 - reach, -1.0 + reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("Re L [-]")
+    ax.set_ylabel("Im L [-]")
+    many = next(iter(view.loops.values())).loop.shape[0] > 1 if view.loops else False
+    which = f", input {input_index + 1} (others closed)" if many else ""
+    fig.suptitle(title or f"Nyquist diagram of the loop at the plant input, {view.case}{which}")
+    _legend_below(fig, ax)
+    return fig
+
+
 #: Name -> drawer of a CaseFrequency (what ``receptance bode --figure`` accepts).
 FREQUENCY_FIGURES = {
     "receptance": plot_receptance,
     "open_loop": plot_open_loops,
+    "nyquist": plot_nyquist_loops,
     "sensitivity": plot_sensitivity,
     "filter": plot_filter,
 }

@@ -67,14 +67,21 @@ def test_every_frequency_figure_is_labelled_readable_and_inside_the_canvas(views
         fig = pb.plot_case_frequency(v, kind)
         assert isinstance(fig, Figure), (name, kind)
         assert clipped_texts(fig) == [], (name, kind)
-        for ax in fig.axes:
-            assert ax.get_xscale() == "log"
-            assert "[" in ax.get_ylabel() or "(" in ax.get_ylabel(), ax.get_ylabel()
-        assert "frequency [rad/s]" in fig.axes[-1].get_xlabel()
+        if kind == "nyquist":
+            (ax,) = fig.axes
+            assert (ax.get_xlabel(), ax.get_ylabel()) == ("Re L [-]", "Im L [-]")
+            lo, hi = ax.get_xlim()
+            assert lo < -1 < hi and ax.get_aspect() == 1.0  # centred on -1, not distorted
+            assert len(ax.get_lines()) >= 2 * len(v.loops)  # each loop and its mirror
+        else:
+            for ax in fig.axes:
+                assert ax.get_xscale() == "log"
+                assert "[" in ax.get_ylabel() or "(" in ax.get_ylabel(), ax.get_ylabel()
+            assert "frequency [rad/s]" in fig.axes[-1].get_xlabel()
         low = min_font(fig)
         assert all(t.get_fontsize() >= low - 1e-9 for t in fig.findobj(Text) if t.get_text())
         # unwrapped phase: no step of 360 degrees between neighbours on any drawn curve
-        for line in fig.axes[1].get_lines():
+        for line in fig.axes[1].get_lines() if kind != "nyquist" else []:
             y = np.asarray(line.get_ydata(), dtype=float)
             if y.size > 10:
                 steps = np.abs(np.diff(y))
@@ -127,7 +134,7 @@ def test_bode_command_writes_figures_and_json(capsys, tmp_path):
 @pytest.mark.parametrize("args, match", [
     (("case1", "--set", "plant.delay=0", "--loop", "predictor"), "has no predictor loop"),
     (("case1", "--loop", "bogus"), "unknown loop 'bogus'"),
-    (("case1", "--figure", "nyquist"), "unknown --figure 'nyquist'"),
+    (("case1", "--figure", "bogus"), "unknown --figure 'bogus'"),
     (("case1", "--points", "3"), "at least 10"),
     (("case4", "--wmax", "100"), "pi/Ts"),
 ])

@@ -29,7 +29,7 @@ from tests.conftest import CASE4
 KINDS = {"states", "displacements", "velocities", "phase", "control", "estimates", "omega",
          "response_control", "control_omega", "noise", "nyquist", "limit_cycle"}
 # the frequency views (plots/bode.py; drawn in tests/unit/interface/test_figure_bode.py)
-BODE = {"bode_receptance", "bode_open_loop", "bode_sensitivity", "bode_filter"}
+BODE = {"bode_receptance", "bode_open_loop", "bode_nyquist", "bode_sensitivity", "bode_filter"}
 
 
 def _result(seed: int, n: int = 3, m: int = 1, T: int = 31) -> Result:
