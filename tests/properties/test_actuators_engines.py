@@ -50,6 +50,10 @@ def test_compiled_equals_interpreted_with_every_actuator_block():
     assert a.info["kernel"] == "interpreted" and b.info["kernel"] == "compiled"
     for k in ARRAYS:
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+    for k in range(3):  # a drifting dead zone's truth: the break points at the end
+        rt, lt = SCHED[k].at(np.array([b.t[-1]]))
+        np.testing.assert_array_equal(b.true_right[k], rt[0])
+        np.testing.assert_array_equal(b.true_left[k], lt[0])
     ub = b.u_bar[:, :, 0]
     assert np.max(ub[:, 0]) <= 0.9 and np.min(ub[:, 0]) >= -0.3  # limits through the play
     assert np.ptp(b.u_hat) > 0.5  # the loop moved: a real comparison

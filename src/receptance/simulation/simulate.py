@@ -163,7 +163,9 @@ class TruePlant:
         The actuator's backlash (play operator) after the saturation: widths ``>= 0`` and
         the output before the first step (default 0), shape (m,) or (batch, m).
     deadzone_schedule : DeadZoneSchedule or sequence of them (one per scenario), optional
-        A drifting dead zone: break points ``b_r(t), b_l(t)`` instead of ``right, left``.
+        A drifting dead zone: break points ``b_r(t), b_l(t)`` instead of ``right, left``
+        (the result's ``true_right``, ``true_left`` are those at its last recorded time;
+        :meth:`schedule_table` gives them at any time).
     delay_variation : DelayVariation, optional
         A true delay that varies in time around ``tau (1 + alpha_tau)`` (step, ramp, sine,
         seeded jitter, table; newest-wins or FIFO packets: :mod:`receptance.simulation.delay`,
@@ -704,6 +706,16 @@ class _Run:
             self.st = lp.structure(pack, **kw)
         self.ref = self._reference_step() if method == "reference" else None
 
+    def _truth(self, side: int, t_end: float) -> np.ndarray:
+        """The true break points (0: right, 1: left) as (B, m), for the result.
+
+        A drifting dead zone (issue 14) gives those at the run's last recorded time.
+        """
+        if self.plant.schedule is None:
+            return (self.right if side == 0 else self.left).copy()
+        table = self.plant.schedule_table(np.array([float(t_end)]), self.B)[side]
+        return np.array(table[0].T)
+
     @staticmethod
     def _actuator_arrays(plant: TruePlant, B: int) -> tuple | None:
         """``(sat_hi, sat_lo, bl_r, bl_l, bl_y)`` scenario-last (m, B); None without them."""
@@ -887,8 +899,8 @@ class _Run:
             info["kernel_error"] = self.kernel_error
         return Result(
             t=t_rec[:k_rec],
-            true_right=self.right.copy() if has else np.zeros((B, self.m)),
-            true_left=self.left.copy() if has else np.zeros((B, self.m)),
+            true_right=self._truth(0, t_rec[k_rec - 1]) if has else np.zeros((B, self.m)),
+            true_left=self._truth(1, t_rec[k_rec - 1]) if has else np.zeros((B, self.m)),
             diverged=div.copy(),
             diverged_at=div_at,
             h=float(h),
