@@ -11,6 +11,7 @@ controller closes (:func:`case_loop`).
   dead zone (the ``[plant.saturation]``, ``[plant.backlash]`` and
   ``[plant.dead_zone_schedule]`` tables, or values given here);
 - :func:`measure_cycle` -- amplitude, mean and frequency of a recorded oscillation;
+- :func:`analyze_actuator` -- the harmonic balance of the case's own chain;
 - :func:`limit_cycle_study` -- predicted against simulated, one row per chain.
 """
 
@@ -23,7 +24,11 @@ import numpy as np
 
 from receptance.control.nonlinear import delay_free_loop, predictor_loop, sampled_loop
 from receptance.control.nonlinear.cfsp_loop import continuous_predictor_loop
-from receptance.control.nonlinear.chains import ActuatorChain, predict_chain_limit_cycles
+from receptance.control.nonlinear.chains import (
+    ActuatorChain,
+    ChainLimitCycles,
+    predict_chain_limit_cycles,
+)
 from receptance.control.nonlinear.loops import Loop, _delay_steps
 from receptance.errors import CaseFileError
 from receptance.simulation.result import Result
@@ -32,7 +37,8 @@ from receptance.studies.build import build_controller, build_plant, build_predic
 from receptance.studies.cases import Case
 from receptance.studies.design import design_filter, design_gains
 
-__all__ = ["actuated_plant", "case_chain", "case_loop", "limit_cycle_study", "measure_cycle"]
+__all__ = ["actuated_plant", "analyze_actuator", "case_chain", "case_loop", "limit_cycle_study",
+           "measure_cycle"]
 
 
 def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
@@ -115,11 +121,41 @@ def case_chain(case: Case, saturation: Any = None, backlash: Any = None,
                          saturation=pick(sat), backlash=pick(bl))
 
 
+def analyze_actuator(case: Case, loop: str = "auto", input_index: int = 0) -> ChainLimitCycles:
+    """Harmonic balance of the case's true actuator chain (``receptance analyze``'s issue-14 twin).
+
+    Parameters
+    ----------
+    case : Case
+        Its ``[plant.dead_zone]``, ``[plant.saturation]``, ``[plant.backlash]`` make the chain.
+    loop : str
+        See :func:`case_loop`.
+    input_index : int
+
+    Returns
+    -------
+    ChainLimitCycles
+        ``.to_dict()`` is JSON-ready.
+
+    Raises
+    ------
+    CaseFileError
+        The case has no actuator nonlinearity.
+    """
+    chain = case_chain(case, input_index=input_index)
+    if chain.dead_zone is None and chain.saturation is None and chain.backlash is None:
+        raise CaseFileError("the case has no [plant.dead_zone], [plant.saturation] or "
+                            "[plant.backlash]: no actuator nonlinearity to analyse")
+    return predict_chain_limit_cycles(case_loop(case, loop, input_index), chain)
+
+
 def _table(case: Case, name: str) -> Any:
     spec = getattr(case.plant, name, None)
     if spec is None:
         return None
-    return (spec.upper, spec.lower) if name == "saturation" else (spec.right, spec.left)
+    if name == "saturation":
+        return spec.upper, spec.lower
+    return spec.right, spec.right if spec.left is None else spec.left
 
 
 def actuated_plant(case: Case, saturation: Any = None, backlash: Any = None,

@@ -65,3 +65,19 @@ def test_bad_actuator_keys_are_one_line_errors_at_the_cli(capsys, sets, words):
     assert exc.value.code == 2
     assert err.startswith("error:") and words in err and "\n" not in err
     assert "Traceback" not in err
+
+
+def test_analyze_actuator_of_a_case_with_a_backlash():
+    import json
+
+    from receptance.studies.actuators import analyze_actuator
+
+    case = load_case("case4", ["plant.backlash.right=[0.05]"])
+    res = analyze_actuator(case)
+    assert res.loop.name == "predictor" and res.chain.backlash == (0.05, 0.05)
+    stable = res.stable
+    assert len(stable) == 1 and stable[0].stability_method == "nyquist"
+    assert np.isfinite(stable[0].harmonic_ratio)
+    json.dumps(res.to_dict())
+    with pytest.raises(CaseFileError, match="no actuator"):
+        analyze_actuator(load_case("case4").with_changes({"plant.dead_zone": None}))
