@@ -956,9 +956,16 @@ class BacklashInverse(_Compensation):
                 f"gain {self.gain.tolist()} with Ts = {Ts}: lower the gain below {1.0 / Ts:g}"
             )
 
-    def apply(self, v: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
-        """The direction from ``v`` against the last held ``v_prev``, and ``w``."""
+    def apply(self, v: np.ndarray, v_prev: np.ndarray,
+              side: np.ndarray | None = None) -> np.ndarray:
+        """The direction from ``v`` against the last held ``v_prev``, and ``w``.
+
+        ``side``: the saturation handling's clip side of ``v`` (+1 above, -1 below): a
+        command held at a limit pushes towards it, whatever the limit's own motion.
+        """
         self._dir = np.where(v > v_prev, 1.0, np.where(v < v_prev, -1.0, self._dir))
+        if side is not None:
+            self._dir = np.where(side > 0, 1.0, np.where(side < 0, -1.0, self._dir))
         return v + np.where(self._dir > 0, self._v["right"], 0.0) \
             - np.where(self._dir < 0, self._v["left"], 0.0)
 

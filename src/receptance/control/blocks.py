@@ -241,6 +241,9 @@ def _limit_backlash(s: Src, st: dict[str, Any], i: int, w: int) -> None:
         d_ = f"bdn{i}_{w}"
         s(f"{d_} = {fl.sel(f'vv_ < hv{i}_{w}', '-1.0', d_)}")
         s(f"{d_} = {fl.sel(f'vv_ > hv{i}_{w}', '1.0', d_)}")
+        if st["sat"]:  # held at a limit: pushing towards it, however the limit moves
+            s(f"{d_} = {fl.sel(f'cf{i}_{w} < 0.0', '-1.0', d_)}")
+            s(f"{d_} = {fl.sel(f'cf{i}_{w} > 0.0', '1.0', d_)}")
     s(f"hv{i}_{w} = vv_")
     if st["bl"]:
         d_ = f"bdn{i}_{w}"

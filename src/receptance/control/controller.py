@@ -342,7 +342,8 @@ class Controller:
             bl = self.backlash
             v, side = self.saturation.limit(v, None if bl is None else (bl.right, bl.left))
             self.saturation.push(side)
-        w = v if self.backlash is None else self.backlash.apply(v, self._v)
+        w = v if self.backlash is None else self.backlash.apply(
+            v, self._v, None if self.saturation is None else side)
         if self.inverse == "smooth":
             r, lft = est.right, est.left
             u = w + np.minimum(np.maximum(self.beta * w, -lft), r)
