@@ -49,6 +49,16 @@ def _guard(fn: Callable[[], Any]) -> Any:
         _fail(str(exc))
 
 
+def _writing(fn: Callable[[], Any], path: Any, what: str) -> Any:
+    """``fn()``, which writes ``what`` at ``path``; an unusable path is one error line."""
+    try:
+        return _guard(fn)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        where = exc.filename if exc.filename else path
+        _fail(f"cannot write {what} at {path!s}: {reason} ({where}); give a writable path")
+
+
 def _echo_json(data: Any) -> None:
     """One strict JSON object on stdout: no ``NaN``/``Infinity`` tokens (those are ``null``)."""
     from receptance.jsonable import jsonable
@@ -208,7 +218,9 @@ def analyze(
     if plot:
         from receptance.plots.deadzone import plot_limit_cycles
 
-        _guard(lambda: plot_limit_cycles(result, path=plot, amplitude_unit=loaded.input_units[0]))
+        _writing(lambda: plot_limit_cycles(result, path=plot,
+                                           amplitude_unit=loaded.input_units[0]),
+                 plot, "the --plot figure")
     data = result.to_dict()
     if json_:
         _echo_json(data)
@@ -380,7 +392,7 @@ def sweep(
     if plot:
         from receptance.plots.sweep import sweep_figures
 
-        paths, _ = _guard(lambda: sweep_figures(result, plot))
+        paths, _ = _writing(lambda: sweep_figures(result, plot), plot, "the --plot figures")
     if json_:
         _echo_json(summary)
         return
@@ -459,18 +471,34 @@ def frf(
         typer.Option("--B", help="Input matrix, rows split by ';' (e.g. '1;0;0'): inputs that "
                      "are not point forces at measured DoFs."),
     ] = None,
+    estimator: Annotated[
+        str | None,
+        typer.Option("--estimator", help="Time records only: H1 (default) or H2."),
+    ] = None,
+    nperseg: Annotated[
+        int | None,
+        typer.Option("--nperseg", min=16, help="Time records only: samples per segment "
+                     "(line spacing fs/nperseg; default fs)."),
+    ] = None,
+    window: Annotated[
+        str | None,
+        typer.Option("--window", help="Time records only: hann (default), boxcar, ..."),
+    ] = None,
     plot: Annotated[
         str | None,
         typer.Option("--plot", help="Folder for the fit and stabilisation figures (PNG)."),
     ] = None,
     json_: JsonOption = False,
 ) -> None:
-    """Identify a modal model from measured FRFs (pLSCF) and report its poles and fit."""
+    """Identify a modal model from measured FRFs or time records (pLSCF), report its poles."""
     from receptance.models.frf.identify import identify, read_frf
 
     f_band = _frf_band(band)
     Bm = _frf_matrix(B)
-    kw = {} if Bm is None else {"B": Bm}
+    kw: dict[str, Any] = {} if Bm is None else {"B": Bm}
+    for key, value in (("estimator", estimator), ("nperseg", nperseg), ("window", window)):
+        if value is not None:
+            kw[key] = value
     data = _guard(lambda: read_frf(path, **kw))
     fit = _guard(lambda: identify(data, n_modes=n_modes, band=f_band, weighting=weighting,
                                   max_order=max_order))
@@ -484,10 +512,10 @@ def frf(
         from receptance.plots.frf import plot_fit, plot_stabilisation
 
         folder = Path(plot)
-        folder.mkdir(parents=True, exist_ok=True)
+        _writing(lambda: folder.mkdir(parents=True, exist_ok=True), plot, "the --plot folder")
         for name, fig in (("fit", plot_fit(fit)), ("stabilisation", plot_stabilisation(fit))):
             target = folder / f"{name}.png"
-            fig.savefig(target, dpi=110)
+            _writing(lambda: fig.savefig(target, dpi=110), target, "a --plot figure")  # noqa: B023
             plt.close(fig)
             written.append(target)
     choices = fit.choices
@@ -589,10 +617,10 @@ def simulate(
     if out:
         from receptance.plots.simulation import save_run
 
-        written = _guard(
+        written = _writing(
             lambda: save_run(
                 result, out, dof_units=loaded.dof_units, input_units=loaded.input_units
-            )
+            ), out, "the --out files"
         )
     if json_:
         _echo_json(metrics)
@@ -645,15 +673,41 @@ def _short(value: Any) -> str:
     return str(value)
 
 
+try:  # typer >= 0.22 parses with its own copy of click
+    from typer._click.exceptions import NoArgsIsHelpError as _NoArgs
+    from typer._click.exceptions import UsageError as _Usage
+except ImportError:  # pragma: no cover
+    from click.exceptions import NoArgsIsHelpError as _NoArgs
+    from click.exceptions import UsageError as _Usage
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: no tracebacks, exit 2 on bad input."""
-    try:
-        app(args=argv, prog_name="receptance")
+    try:  # the parser's usage errors print a usage block: here they are one line too
+        code = app(args=argv, prog_name="receptance", standalone_mode=False)
+        if isinstance(code, int) and code:
+            sys.exit(code)
+    except _NoArgs as exc:  # bare `receptance`: the help, as before
+        typer.echo(exc.ctx.get_help() if exc.ctx is not None else str(exc))
+        sys.exit(0)
+    except _Usage as exc:
+        path = exc.ctx.command_path if exc.ctx is not None else "receptance"
+        typer.echo(f"error: {' '.join(exc.format_message().split())} (see {path} --help)",
+                   err=True)
+        sys.exit(2)
+    except typer.Abort:
+        typer.echo("error: aborted", err=True)
+        sys.exit(1)
     except ReceptanceError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
     except (KeyboardInterrupt, SystemExit):
         raise
+    except MemoryError as exc:  # an estimate missed it: still the input's size, not a bug
+        what = str(exc) or "an array too large"
+        typer.echo(f"error: not enough memory ({what}); make the problem smaller: a shorter "
+                   "delay or t_final, a longer step, fewer scenarios", err=True)
+        sys.exit(2)
     except Exception as exc:  # last resort: no traceback at the CLI
         typer.echo(f"internal error: {type(exc).__name__}: {exc} (please report)", err=True)
         sys.exit(1)

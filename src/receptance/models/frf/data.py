@@ -338,6 +338,29 @@ _CHANNEL_SHORT = re.compile(r"^H(\d)(\d)(?:\.(re|im|mag|phase))?$", re.IGNORECAS
 _FREQ_COLUMNS = {"freq": None, "frequency": None, "freq_hz": "Hz", "omega": "rad/s"}
 
 
+def decode_text(raw: bytes, name: str) -> str:
+    """A text file's bytes as UTF-8 (a byte-order mark allowed); binary bytes raise.
+
+    Parameters
+    ----------
+    raw : bytes
+    name : str
+        The file, for the message.
+
+    Returns
+    -------
+    str
+    """
+    if b"\x00" in raw:
+        raise DataError(f"{name}: holds NUL bytes: a binary file, not CSV text")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            f"{name}: byte {exc.start + 1} is not UTF-8 text; save the file as UTF-8 CSV"
+        ) from None
+
+
 def _parse_complex(text: str, where: str) -> complex:
     t = text.strip().replace(" ", "").replace("i", "j").replace("J", "j")
     if t.lower() in ("nan", "nan+nanj", "") or "nan" in t.lower():
@@ -417,9 +440,10 @@ def read_frf_csv(
     if isinstance(path, (str, Path)):
         name = str(path)
         try:
-            text = Path(path).read_text()
+            raw = Path(path).read_bytes()
         except OSError as exc:
             raise DataError(f"cannot read FRF file {name}: {exc}") from None
+        text = decode_text(raw, name)
     else:
         name = getattr(path, "name", "<stream>")
         text = path.read()
@@ -639,6 +663,7 @@ def read_frf_uff(
     *,
     quantity: str | None = None,
     B: Any = None,
+    time_options: dict[str, Any] | None = None,
 ) -> FRFData:
     """Read FRFs from a Universal File Format file, datasets 58 (needs ``pyuff``).
 
@@ -662,6 +687,9 @@ def read_frf_uff(
         otherwise it must agree with the file.
     B : array_like, shape (n, m), optional
         Input matrix when the inputs are not point forces at measured DoFs.
+    time_options : dict, optional
+        When the file holds time records (function type 1), the keywords of
+        :func:`~receptance.models.frf.estimate.estimate_frf` (default H1, Hann).
 
     Returns
     -------
@@ -684,6 +712,12 @@ def read_frf_uff(
     if isinstance(sets, dict):
         sets = [sets]
     frfs = [s for s in sets if int(s.get("type", -1)) == 58]
+    if frfs and all(int(s.get("func_type", 0)) == 1 for s in frfs):
+        from receptance.models.frf.estimate import estimate_frf, read_time_uff
+
+        if B is not None:
+            raise DataError(f"{name}: time records name the forced DoFs; B is not used")
+        return estimate_frf(read_time_uff(path, frfs), **(time_options or {})).data
     if not frfs:
         types = sorted({int(s.get("type", -1)) for s in sets})
         raise DataError(f"{name}: no dataset 58 (function at nodal DoF); found types {types}")
@@ -696,7 +730,8 @@ def read_frf_uff(
         ft = int(s.get("func_type", 0))
         if ft != _UFF_FRF:
             raise DataError(
-                f"{where} has function type {ft}; only 4 (frequency response function) is read"
+                f"{where} has function type {ft}; 4 (frequency response function) or, in "
+                "a file of only those, 1 (time response) is read"
             )
         ab = int(s.get("abscissa_spec_data_type", 0))
         if ab not in (0, _UFF_FREQUENCY):

@@ -5,8 +5,10 @@ dissertation). This module is the measured path:
 
 1. **Data** (:class:`FRFData`): read CSV (:func:`read_frf_csv`) or Universal File
    Format dataset 58 (:func:`read_frf_uff`, optional ``pyuff``), receptance,
-   mobility or accelerance, Hz or rad/s (stored as receptance on rad/s), or make
-   synthetic data of a known system (:func:`synthetic_frf`).
+   mobility or accelerance, Hz or rad/s (stored as receptance on rad/s), estimate
+   them from force and response time records (:func:`estimate_frf`, H1/H2 with
+   coherence; :func:`read_time_csv`, :func:`read_time_uff`), or make synthetic data
+   of a known system (:func:`synthetic_frf`).
 2. **Identification** (:func:`identify`): poles by the polyreference least-squares
    complex-frequency method with a stabilisation diagram and an automatic choice
    of the modes (:func:`stabilisation_diagram`), then residues and residual terms
@@ -46,18 +48,30 @@ from receptance.models.frf.data import (
     write_frf_csv,
     write_frf_uff,
 )
+from receptance.models.frf.estimate import (
+    ESTIMATORS,
+    FRFEstimate,
+    TimeRecords,
+    estimate_frf,
+    read_time_csv,
+    read_time_uff,
+)
 from receptance.models.frf.lscf import StabilisationDiagram, lscf_poles, stabilisation_diagram
 from receptance.models.frf.modal import ModalFit, ModalModel, fit_residues, identify, refine_poles
 from receptance.models.system import SecondOrderSystem
 
 __all__ = [
+    "ESTIMATORS",
     "FREQ_UNITS",
     "QUANTITIES",
     "FRFData",
+    "FRFEstimate",
     "ModalFit",
     "ModalModel",
     "NoiseStudy",
     "StabilisationDiagram",
+    "TimeRecords",
+    "estimate_frf",
     "fit_residues",
     "from_receptance",
     "identify",
@@ -67,6 +81,8 @@ __all__ = [
     "read_frf",
     "read_frf_csv",
     "read_frf_uff",
+    "read_time_csv",
+    "read_time_uff",
     "refine_poles",
     "stabilisation_diagram",
     "synthetic_frf",
@@ -81,31 +97,62 @@ _CSV_SUFFIXES = (".csv", ".txt")
 _UFF_SUFFIXES = (".uff", ".unv", ".uf")
 
 
+_TIME_OPTIONS = ("estimator", "nperseg", "noverlap", "window", "f_max")
+
+
 def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
     """Read an FRF file, CSV or UFF 58 by its suffix (what a case file's ``frf`` names).
+
+    Files of time records (a CSV whose first column is ``time``, UFF datasets 58 of
+    function type 1) are turned into FRFs by :func:`estimate_frf` (H1, Hann, 1 Hz lines
+    unless told otherwise).
 
     Parameters
     ----------
     path : str or Path
-        ``.csv``/``.txt`` go to :func:`read_frf_csv`, ``.uff``/``.unv``/``.uf`` to
-        :func:`read_frf_uff`.
+        ``.csv``/``.txt`` go to :func:`read_frf_csv` (or :func:`read_time_csv`),
+        ``.uff``/``.unv``/``.uf`` to :func:`read_frf_uff` (or :func:`read_time_uff`).
     **kwargs
         Passed to the reader (``quantity``, ``B``, and for CSV ``freq_unit``,
-        ``phase_unit``).
+        ``phase_unit``); for time records ``estimator``, ``nperseg``, ``noverlap``,
+        ``window``, ``f_max`` go to :func:`estimate_frf`.
 
     Returns
     -------
     FRFData
     """
     suffix = Path(path).suffix.lower()
+    time_kw = {k: kwargs.pop(k) for k in _TIME_OPTIONS if k in kwargs}
     if suffix in _CSV_SUFFIXES:
+        if _csv_is_time(path):
+            if kwargs.get("B") is not None:
+                raise DataError("time records name the forced DoFs (F<j>); B is not used")
+            return estimate_frf(read_time_csv(path), **time_kw).data
+        if time_kw:
+            raise DataError(f"{', '.join(time_kw)}: only for time records, and "
+                            f"{str(path)!r} holds FRFs")
         return read_frf_csv(path, **kwargs)
     if suffix in _UFF_SUFFIXES:
-        return read_frf_uff(path, **kwargs)
+        return read_frf_uff(path, **kwargs, **({"time_options": time_kw} if time_kw else {}))
     raise DataError(
         f"cannot tell the format of {str(path)!r} from its suffix; use "
         f"{', '.join(_CSV_SUFFIXES)} for CSV or {', '.join(_UFF_SUFFIXES)} for UFF 58"
     )
+
+
+def _csv_is_time(path: str | Path) -> bool:
+    """Whether a CSV file's header row starts with a ``time`` column."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(65536)
+    except OSError:
+        return False  # the reader says why
+    text = head.decode("utf-8-sig", errors="replace")
+    for line in text.splitlines():
+        s = line.strip()
+        if s and not s.startswith("#"):
+            return s.split(",")[0].strip().lower() in ("time", "t")
+    return False
 
 
 def match_poles(found: Any, reference: Any) -> np.ndarray:

@@ -195,7 +195,8 @@ def refine_poles(
     the residues and residual terms being solved linearly for each trial set of
     poles (variable projection). This removes most of the bias of the linearised
     pLSCF poles, in the damping above all. Poles that move by more than
-    ``max_shift`` (relative) are left at their starting values.
+    ``max_shift`` (relative) are left at their starting values, and so are all of them
+    when the optimiser has not converged in 30 evaluations.
 
     Parameters
     ----------
@@ -225,7 +226,10 @@ def refine_poles(
     hi = np.concatenate([np.zeros(K), np.full(K, np.inf)])
     x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
     try:
-        sol = least_squares(resid, x0, x_scale=scale, bounds=(lo, hi), method="trf")
+        # max_nfev: a few evaluations suffice for poles from a stabilisation diagram
+        # (3-4 in the tests); a pathological set (tens of spurious poles) is left as it is
+        sol = least_squares(resid, x0, x_scale=scale, bounds=(lo, hi), method="trf",
+                            max_nfev=30)
     except (ValueError, np.linalg.LinAlgError):
         return p0
     lam = sol.x[:K] + 1j * sol.x[K:]
