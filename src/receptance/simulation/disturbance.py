@@ -10,7 +10,6 @@ each base step, as the loop's ``din`` array).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from receptance.errors import SimulationError
 
-__all__ = ["DISTURBANCE_KINDS", "InputDisturbance"]
+__all__ = ["DISTURBANCE_KINDS", "Force", "InputDisturbance"]
 
 #: signal kinds
 DISTURBANCE_KINDS = ("step", "sine", "noise", "table")
@@ -136,7 +135,7 @@ class InputDisturbance:
             cache[m] = have
         return have[:count]
 
-    def force(self, B: np.ndarray, batch: int = 1) -> Callable[[float], np.ndarray]:
+    def force(self, B: np.ndarray, batch: int = 1) -> Force:
         """The callable ``t -> B w(t)``, shape (batch, n), for ``simulate``.
 
         Parameters
@@ -145,11 +144,58 @@ class InputDisturbance:
             The plant's input matrix.
         batch : int
             Scenarios (per-scenario amplitudes or frequencies).
+
+        Returns
+        -------
+        Force
+            Also tables a whole chunk of steps at once (:meth:`Force.table`), which
+            ``simulate`` uses.
         """
-        B = np.asarray(B, dtype=float)
-        m = B.shape[1]
+        return Force(self, np.asarray(B, dtype=float), int(batch))
 
-        def d(t: float) -> np.ndarray:
-            return self.signal(np.array([t]), m, batch)[0] @ B.T
 
-        return d
+class Force:
+    """``t -> B w(t)`` of an :class:`InputDisturbance`; :meth:`table` for many ``t``.
+
+    Parameters
+    ----------
+    signal : InputDisturbance
+    B : ndarray (n, m)
+    batch : int
+    """
+
+    def __init__(self, signal: InputDisturbance, B: np.ndarray, batch: int) -> None:
+        if B.ndim != 2:
+            raise SimulationError(f"the input matrix must be (n, m), got shape {B.shape}")
+        self.signal, self.B, self.batch = signal, B, batch
+
+    def _apply(self, w: np.ndarray) -> np.ndarray:
+        out = w[..., 0, None] * self.B[:, 0]
+        for i in range(1, self.B.shape[1]):
+            out = out + w[..., i, None] * self.B[:, i]
+        return out
+
+    def __call__(self, t: float) -> np.ndarray:
+        """``B w(t)``: (batch, n)."""
+        return self._apply(self.signal.signal(np.array([t]), self.B.shape[1], self.batch)[0])
+
+    def table(self, times: np.ndarray, batch: int) -> np.ndarray:
+        """``B w(t)`` at every time, scenario-last: (len(times), n, batch).
+
+        Parameters
+        ----------
+        times : ndarray (K,)
+            [s].
+        batch : int
+            Scenarios of the run (this force's own batch, or 1, broadcast).
+
+        Returns
+        -------
+        ndarray
+        """
+        if self.batch not in (1, batch):
+            raise SimulationError(f"the input disturbance has {self.batch} scenarios; the "
+                                  f"run has {batch}")
+        w = self.signal.signal(np.asarray(times, dtype=float), self.B.shape[1], self.batch)
+        f = np.moveaxis(self._apply(w), 1, 2)  # (K, n, batch)
+        return np.ascontiguousarray(np.broadcast_to(f, (f.shape[0], f.shape[1], batch)))

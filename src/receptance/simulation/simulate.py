@@ -828,6 +828,8 @@ class _Run:
             """``fn(t)`` at the steps ``j0:j1``, (steps, width, B); empty without ``fn``."""
             if fn is None or j1 <= j0:
                 return np.zeros((0, width, B))
+            if callable(getattr(fn, "table", None)):  # a disturbance.Force: all at once
+                return fn.table(np.arange(j0, j1) * h, B)
             return np.stack([_signal(fn, j * h, B, width, name).T for j in range(j0, j1)])
 
         dout = table(self.dout_fn, 2 * n, "output_disturbance")

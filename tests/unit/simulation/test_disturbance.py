@@ -102,3 +102,24 @@ def test_engines_agree_with_an_input_disturbance(sys1):
 def test_bad_disturbances_are_refused(kw, match):
     with pytest.raises(SimulationError, match=match):
         InputDisturbance(**kw)
+
+
+@pytest.mark.parametrize("kind", ["sine", "noise", "table"])
+def test_the_force_tables_a_chunk_as_it_answers_one_time(sys2, kind):
+    """``simulate`` tables a Force per chunk: the same values as calling it per step, and a
+    run through the table equals a run through a plain callable."""
+    kw = dict(sine=dict(amplitude=[[0.3, -0.2], [0.1, 0.4]], frequency=[0.2, 0.7]),
+              noise=dict(power=0.01, sample_time=0.05, seed=5),
+              table=dict(times=[0.0, 1.0, 2.5], values=[[0.0, 1.0], [0.5, -1.0], [0.2, 0.0]]))
+    f = InputDisturbance(kind, **kw[kind]).force(sys2.B, 2)
+    t = np.arange(0.0, 3.0, 0.01)
+    tab = f.table(t, 2)
+    assert tab.shape == (t.size, 2, 2)
+    each = np.stack([f(ti).T for ti in t])
+    np.testing.assert_allclose(tab, each, rtol=1e-15, atol=1e-16)
+    ctl = Controller(np.zeros((2, 2)), np.zeros((2, 2)), 0.1, inverse="none")
+    run = dict(t_final=3.0, h=0.01, x0=[0.0, 0.0], xdot0=[0.0, 0.0], batch=2, engine="numpy")
+    a = simulate(TruePlant(sys2, 0.2), ctl, input_disturbance=f, **run)
+    b = simulate(TruePlant(sys2, 0.2), ctl, input_disturbance=lambda s: f(s), **run)
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-13, atol=1e-15)
+    assert np.max(np.abs(a.x)) > 1e-4
