@@ -152,3 +152,29 @@ def test_a_user_controller_object_sees_the_same_actuator():
     for k in ("x", "xdot", "v", "u_hat", "u_bar"):
         np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=0, atol=1e-9, err_msg=k)
     assert np.ptp(b.u_bar) > 0.1
+
+
+def test_two_inputs_each_with_its_own_chain():
+    """Test case II (m = 2): different blocks per input; compiled == interpreted, and each
+    input's u_bar is its own chain of its own u_hat."""
+    case = load_case("case2")
+    s = case.simulation
+    nominal = build_plant(case, {})
+    sat = ([0.8, np.inf], [-0.3, -0.6])
+    bl = ([0.05, 0.2], [0.1, 0.0])
+    sched = DeadZoneSchedule.step(3.0, [0.2, 0.4], [0.5, 0.1], [0.3, 0.2], [0.1, 0.6])
+    plant = TruePlant(nominal.system, nominal.delay, saturation=sat, backlash=bl,
+                      deadzone_schedule=sched)
+    runs = [simulate(plant, build_controller(case, compiled=eng != "numpy"), t_final=8.0,
+                     h=s.step, x0=s.x0, xdot0=s.xdot0, engine=eng, record_every=s.step)
+            for eng in ("numpy", "compiled")]
+    for k in ARRAYS:
+        np.testing.assert_array_equal(getattr(runs[0], k), getattr(runs[1], k), err_msg=k)
+    r = runs[1]
+    rt, lt = sched.at(r.t)
+    for i in range(2):
+        y = dead_zone(r.u_hat[:, 0, i], rt[:, i], lt[:, i])
+        y = saturation(y, sat[0][i], sat[1][i])
+        y = backlash(y, bl[0][i], bl[1][i])
+        np.testing.assert_allclose(r.u_bar[:, 0, i], y, rtol=0, atol=1e-12)
+        assert np.ptp(r.u_hat[:, 0, i]) > 0.1
