@@ -21,7 +21,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from receptance.control.nonlinear import DeadZone, LimitCycleAnalysis, describing_function
-from receptance.plots.style import DPI, finish, styled
+from receptance.plots.style import DPI, WIDTH, finish, styled
 
 __all__ = ["plot_describing_function", "plot_limit_cycles", "plot_nyquist"]
 
@@ -201,7 +201,7 @@ def plot_limit_cycles(
     path: str | PathLike[str] | None = None,
     amplitude_unit: str = "",
 ) -> Figure:
-    """Nyquist diagram and ``N(A)`` side by side (Figs. 4.40 and 4.41 B).
+    """Nyquist diagram above ``N(A)`` (Figs. 4.40 and 4.41 B), one report column wide.
 
     Parameters
     ----------
@@ -215,8 +215,8 @@ def plot_limit_cycles(
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(12.0, 5.0), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = Figure(figsize=(WIDTH, 10.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1)
     plot_nyquist(analysis, ax=ax1)
     if isinstance(analysis.nonlinearity, DeadZone):
         plot_describing_function(analysis, ax=ax2, amplitude_unit=amplitude_unit)

@@ -105,7 +105,7 @@ def stability_map(
         theory = None if theory is None else np.asarray(theory).T
     xv = np.asarray(result.grid_values[x], dtype=float)
     yv = np.asarray(result.grid_values[y], dtype=float)
-    fig = Figure(figsize=(6.4, 4.8))
+    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     ax = fig.subplots()
     # a theory sweep's count of unstable multipliers means something on unstable cells too
     shown = val if metric == "unstable_modes" else np.where(stable, val, np.nan)
@@ -121,7 +121,6 @@ def stability_map(
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
     ax.set_title(f"{result.case_name}: {label(metric)} (hatched: unstable)", fontsize=9)
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -133,7 +132,7 @@ def marginal(
     xs = np.asarray(result.column(key), dtype=float)
     ys = np.asarray(result.column(metric), dtype=float)
     stable = np.asarray(result.table.get("stable", np.ones(xs.size, bool)), dtype=bool)
-    fig = Figure(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     ax = fig.subplots()
     ax.plot(xs[stable], ys[stable], "o", ms=3, label="stable")
     if (~stable).any():
@@ -147,7 +146,6 @@ def marginal(
     ax.set_xlabel(label(key))
     ax.set_ylabel(label(metric))
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -159,7 +157,7 @@ def histogram(
     ys = np.asarray(result.column(metric), dtype=float)
     stable = np.asarray(result.table.get("stable", np.ones(ys.size, bool)), dtype=bool)
     vals = ys[stable & np.isfinite(ys)]
-    fig = Figure(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     ax = fig.subplots()
     if vals.size:
         ax.hist(vals, bins=bins)
@@ -168,7 +166,6 @@ def histogram(
                  fontsize=9)
     ax.set_xlabel(label(metric))
     ax.set_ylabel("scenarios [-]")
-    fig.tight_layout()
     return _save(fig, path)
 
 
