@@ -6,6 +6,8 @@ messages say what was wrong and what to change.
 
 from __future__ import annotations
 
+import os
+
 __all__ = [
     "ReceptanceError",
     "ModelError",
@@ -13,6 +15,7 @@ __all__ = [
     "CaseFileError",
     "SimulationError",
     "DataError",
+    "check_memory",
 ]
 
 
@@ -38,3 +41,47 @@ class SimulationError(ReceptanceError, ValueError):
 
 class DataError(ReceptanceError, ValueError):
     """Measured data (FRF files) are malformed or incomplete."""
+
+
+def _machine_memory() -> int | None:
+    """Physical memory of this machine in bytes (``None`` where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _size(nbytes: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if nbytes < 1024 or unit == "EiB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1024
+    raise AssertionError  # pragma: no cover
+
+
+def check_memory(nbytes: float, what: str, advice: str,
+                 error: type[ReceptanceError] = ReceptanceError) -> None:
+    """Refuse work whose arrays would not fit in this machine's memory.
+
+    Parameters
+    ----------
+    nbytes : float
+        Estimated size of the arrays the work allocates [bytes] (may be huge or inf).
+    what : str
+        What needs the memory, e.g. ``"the delay line of 1e+11 steps"``.
+    advice : str
+        What to change, e.g. ``"shorten plant.delay or lengthen the step"``.
+    error : type
+        The :class:`ReceptanceError` subclass to raise.
+
+    Raises
+    ------
+    ReceptanceError
+        (``error``) When ``nbytes`` exceeds 80 % of the machine's physical memory, with both
+        figures in the message.
+    """
+    total = _machine_memory()
+    if total is None or not nbytes > 0.8 * total:
+        return
+    raise error(f"{what} would need about {_size(nbytes)} of memory; this machine has "
+                f"{_size(total)}: {advice}")

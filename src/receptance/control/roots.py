@@ -183,7 +183,11 @@ def _refined(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, delay: flo
             if abs(step) <= 1e-14 * max(1.0, abs(s)):
                 ok = True
                 break
+        if not np.isfinite(s):  # Newton ran off (e^{-s tau} overflows at a huge delay)
+            continue
         T, _ = _char_matrix(system, F, G, delay, s)
+        if not np.all(np.isfinite(T)):
+            continue
         res = float(np.linalg.svd(T, compute_uv=False)[-1] / np.linalg.norm(T, 2))
         if not (ok or res < tol) or res >= tol or not np.isfinite(s):
             continue

@@ -147,9 +147,18 @@ def _normalise(vec: np.ndarray) -> np.ndarray:
     return vec * (abs(vec[k]) / vec[k])
 
 
+_ILL_SCALED = ("the model is too ill-scaled for double precision ({what}); rescale its units "
+               "so the entries of M, C and K are within a few decades of one another")
+
+
 def _null_vector(D: np.ndarray) -> np.ndarray:
     """Right singular vector of the smallest singular value of ``D``."""
-    _, _, vh = np.linalg.svd(D)
+    if not np.all(np.isfinite(D)):
+        raise ModelError(_ILL_SCALED.format(what="lambda^2 M + lambda C + K overflows at a pole"))
+    try:
+        _, _, vh = np.linalg.svd(D)
+    except np.linalg.LinAlgError:
+        raise ModelError(_ILL_SCALED.format(what="no eigenvector at a pole")) from None
     return vh[-1].conj()
 
 
@@ -360,9 +369,16 @@ class SecondOrderSystem:
             ``lambda^2 M + lambda C + K``.
         """
         if self._eig is None:
-            A, _ = self.first_order()
-            vals = np.linalg.eigvals(A)
-            order = sort_eigenvalues(vals)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                A, _ = self.first_order()
+                try:
+                    vals = np.linalg.eigvals(A) if np.all(np.isfinite(A)) else None
+                except np.linalg.LinAlgError:
+                    vals = None
+            if vals is None or not np.all(np.isfinite(vals)):
+                raise ModelError(_ILL_SCALED.format(what="the poles overflow"))
+            with np.errstate(over="ignore", invalid="ignore"):
+                order = sort_eigenvalues(vals)
             vals = vals[order]
             n = self.n
             right = np.empty((n, 2 * n), dtype=complex)
@@ -371,7 +387,8 @@ class SecondOrderSystem:
             k = 0
             while k < 2 * n:
                 lam = vals[k]
-                D = self.dynamic_stiffness(lam)
+                with np.errstate(over="ignore", invalid="ignore"):
+                    D = self.dynamic_stiffness(lam)
                 if abs(lam.imag) <= 1e-12 * scale:
                     vals[k] = lam.real
                     right[:, k] = _normalise(_null_vector(D.real).real)
@@ -517,7 +534,12 @@ class SecondOrderSystem:
         aug = np.zeros((N + self.m, N + self.m))
         aug[:N, :N] = A
         aug[:N, N:] = Bs
-        E = sla.expm(aug * Ts)
+        with np.errstate(over="ignore", invalid="ignore"):
+            E = sla.expm(aug * Ts)
+        if not np.all(np.isfinite(E)):
+            raise ModelError(
+                f"the ZOH model over Ts = {Ts:.6g} s overflows the floating-point range "
+                "(Ts is far beyond the model's time scales); choose a shorter sample time")
         Ad = E[:N, :N]
         Bd = E[:N, N:]
         for a in (Ad, Bd):

@@ -51,7 +51,7 @@ from receptance.control.nonlinear.actuators import (
     Saturation,
     saturation_limits,
 )
-from receptance.errors import ReceptanceError, SimulationError
+from receptance.errors import ReceptanceError, SimulationError, check_memory
 from receptance.models.system import SecondOrderSystem
 from receptance.simulation import delay as dly
 from receptance.simulation import loop as lp
@@ -110,6 +110,11 @@ class NoiseSpec:
             raise SimulationError(f"noise power must be >= 0, got {self.power}")
         if not np.isfinite(self.sample_time) or self.sample_time <= 0:
             raise SimulationError(f"noise sample_time must be > 0 s, got {self.sample_time}")
+        for s in np.ravel(np.asarray(self.seed, dtype=object)):
+            if (isinstance(s, (bool, np.bool_)) or not isinstance(s, (int, np.integer))
+                    or not 0 <= int(s) < 2**63):
+                raise SimulationError("a noise seed is a whole number from 0 to 2**63 - 1, "
+                                      f"got {s!r}")
 
     def samples(self, count: int, channels: int, batch: int) -> np.ndarray:
         """``count`` held values per channel, shape (count, batch, channels)."""
@@ -483,7 +488,9 @@ def simulate(
     controller : Controller
         Called every ``controller.dt`` (a whole multiple of ``h``); reset here.
     t_final : float
-        Duration [s].
+        Duration [s]: a whole number (>= 1) of base steps ``h`` (to 1e-9 relative); the
+        run ends exactly at ``t_final``. Any other value raises :class:`SimulationError`
+        (never rounded to a neighbouring step count).
     h : float
         Base step [s].
     x0, xdot0 : array_like, shape (n,) or (batch, n)
@@ -557,8 +564,20 @@ def simulate(
     rec_steps = steps_of(controller.Ts if record_every is None else record_every, h,
                          "record_every")
     rec_steps = max(rec_steps, 1)
-    total = int(round(t_final / h))
+    total = steps_of(t_final, h, "t_final")
+    if total < 1:
+        raise SimulationError(f"t_final = {t_final:.12g} s is shorter than one base step "
+                              f"h = {h:.12g} s; nothing would be simulated")
     n_rec = total // rec_steps + 1
+    line = float(np.max(plant.true_delay(B))) / h + 2
+    check_memory(8.0 * B * (line * m + n_rec * (4 * n + 6 * m))
+                 + (8.0 * (total + 1 + (t_final / noise.sample_time + 1) * N * B)
+                    if noise is not None else 0.0),
+                 f"a run of {total} steps ({B} scenario(s), a delay line of {line:.3g} steps"
+                 + (f", {t_final / noise.sample_time:.3g} noise samples per channel)"
+                    if noise is not None else ")"),
+                 "shorten t_final or the delay, or lengthen the step or record_every",
+                 SimulationError)
 
     # true plant
     Ad, Bd = plant.zoh(h, B)

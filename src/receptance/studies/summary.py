@@ -62,6 +62,21 @@ def _appendix_c(case: Case) -> list[Any]:
     return reports
 
 
+def _model(case: Case, dz: Any) -> dict[str, Any]:
+    """The model the controller runs (``case.controller_model``) and, where it is not the
+    plant (``plant.frf`` beside ``M, C, K``), the true plant's matrices."""
+    ctl, sys_ = case.controller_model, case.system
+    measured = case.measured_model is not None
+    out: dict[str, Any] = {
+        "M": ctl.M, "C": ctl.C, "K": ctl.K, "B": ctl.B, "delay": case.delay,
+        "units": case.plant.units, "dead_zone": dz,
+        "source": "identified from plant.frf" if measured else "plant (M, C, K, B)",
+    }
+    if measured and case.plant.M is not None:
+        out["true_plant"] = {"M": sys_.M, "C": sys_.C, "K": sys_.K, "B": sys_.B}
+    return out
+
+
 def case_summary(case: Case | str | Path) -> dict[str, Any]:
     """Everything designed for a case, JSON-ready.
 
@@ -84,7 +99,6 @@ def case_summary(case: Case | str | Path) -> dict[str, Any]:
     """
 
     case = as_case(case)
-    sys_ = case.system
     dz = None
     if case.plant.dead_zone is not None:
         dz = {"right": case.plant.dead_zone.right, "left": case.plant.dead_zone.left}
@@ -102,8 +116,7 @@ def case_summary(case: Case | str | Path) -> dict[str, Any]:
         "name": case.name,
         "description": case.description,
         "source": str(case.source),
-        "model": {"M": sys_.M, "C": sys_.C, "K": sys_.K, "B": sys_.B, "delay": case.delay,
-                  "units": case.plant.units, "dead_zone": dz},
+        "model": _model(case, dz),
         "design": None if cd is None else cd.to_dict(),
         "observer": part("observer", lambda: _observer(case), None),
         "appendix_c": part("appendix C", lambda: [r.to_dict() for r in _appendix_c(case)], []),

@@ -131,7 +131,7 @@ def test_bad_input_is_one_line_and_exit_2(capsys, args, match):
 def test_nonsense_mode_count_is_refused(capsys, frf_case, count):
     # issue 17: --n-modes -1 was accepted and dropped a mode
     code, _, err = run_cli(capsys, "frf", str(frf_case.parent / "h.csv"), "--n-modes", count)
-    assert code == 2 and "n_modes" in err and err.count("\n") == 1
+    assert code == 2 and "n-modes" in err.replace("_", "-") and err.count("\n") == 1
 
 
 # ----------------------------------------------------------- work thrown away

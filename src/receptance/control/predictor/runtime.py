@@ -28,7 +28,7 @@ from receptance.control.predictor.filters import (
     _fmt_complex,
     delay_steps,
 )
-from receptance.errors import DesignError, SimulationError
+from receptance.errors import DesignError, SimulationError, check_memory
 from receptance.models.lti import DiscreteStateSpace, discretize
 from receptance.models.system import SecondOrderSystem
 
@@ -363,6 +363,9 @@ class ContinuousFSP:
         self._xi = np.zeros((batch, N))
         self._e = np.zeros((batch, N))
         # delay line of the model state: a ring of d slots, slot _line_pos is xi_hat[k-d]
+        check_memory(8.0 * self.d * batch * N, f"the predictor's delay line of {self.d} steps "
+                     f"x {batch} scenario(s)", "shorten the delay or lengthen the step",
+                     SimulationError)
         self._line = np.zeros((self.d, batch, N))
         self._line_pos = 0
         if self._phi is not None:
@@ -553,6 +556,8 @@ class DiscreteFSP:
         self.n = model.n
         self.m = model.m
         self.l = l
+        check_memory(16.0 * l * model.m * 2 * model.n, f"the predictor's {l} taps (delay / Ts)",
+                     "shorten the delay or lengthen Ts", SimulationError)
         zoh = model.zoh(self.dt)
         Ad = np.array(zoh.Ad)
         Bd = np.array(zoh.Bd)

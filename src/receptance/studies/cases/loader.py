@@ -234,9 +234,15 @@ def load_case(spec: str | Path, overrides: list[str] | tuple = ()) -> Case:
     if spec_str in builtin_names():
         return parse_case(builtin_text(spec_str), spec_str, overrides)
     path = Path(spec_str)
-    if not path.is_file():
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL byte
+        is_file = False
+    if not is_file:
+        shown = (spec_str if len(spec_str) <= 80
+                 else f"{spec_str[:60]}... ({len(spec_str)} characters)")
         raise CaseFileError(
-            f"{spec_str!r} is neither a built-in case ({', '.join(builtin_names())}) "
+            f"{shown!r} is neither a built-in case ({', '.join(builtin_names())}) "
             "nor a file"
         )
     try:

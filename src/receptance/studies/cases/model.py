@@ -272,6 +272,12 @@ class PlantSpec:
         Modes to identify from ``frf`` (None: the identification chooses).
     frf_symmetric : bool
         Identify a symmetric modal model.
+    frf_band : ndarray or None
+        ``[f_min, f_max]`` [Hz] of the lines identified (None: automatic).
+    frf_weighting : str
+        pLSCF weighting (``"channel"``, ``"none"``, ``"relative"``).
+    frf_max_order : int or None
+        Highest pLSCF order (None: automatic).
     dead_zone : DeadZoneSpec or None
         The true dead zone, or None without ``[plant.dead_zone]``.
     """
@@ -288,6 +294,9 @@ class PlantSpec:
     frf_n_modes: int | None
     frf_symmetric: bool
     dead_zone: DeadZoneSpec | None
+    frf_band: np.ndarray | None = None
+    frf_weighting: str = "channel"
+    frf_max_order: int | None = None
     delay_variation: DelayVariationSpec | None = None
     saturation: PlantSaturationSpec | None = None
     backlash: PlantBacklashSpec | None = None
@@ -720,7 +729,17 @@ class Case:
                 data = read_frf(self.frf_path, B=p.B) if p.B is not None else read_frf(
                     self.frf_path
                 )
-                cached = identify(data, n_modes=p.frf_n_modes, symmetric=p.frf_symmetric)
+                band = None
+                if p.frf_band is not None:
+                    if len(p.frf_band) != 2:
+                        raise CaseFileError(
+                            "key 'plant.frf_band': give [f_min, f_max] in Hz, got "
+                            f"{len(p.frf_band)} numbers"
+                        )
+                    band = (float(p.frf_band[0]), float(p.frf_band[1]))
+                cached = identify(data, n_modes=p.frf_n_modes, symmetric=p.frf_symmetric,
+                                  band=band, weighting=p.frf_weighting,
+                                  max_order=p.frf_max_order)
             except ReceptanceError as exc:
                 raise CaseFileError(f"plant.frf ({self.frf_path}): {exc}") from None
             self._cache["fit"] = cached
@@ -896,6 +915,10 @@ def _check_consistency(case: Case) -> None:
                 )
     if d.domain == "sampled" and (d.Ts is None or d.Ts <= 0):
         raise CaseFileError("design.domain = 'sampled' needs a positive 'design.Ts'")
+    for key, Ts in (("design.Ts", d.Ts), ("predictor.Ts", case.predictor.Ts),
+                    ("compensation.Ts", case.compensation.Ts)):
+        if Ts is not None and not Ts > 0:
+            raise CaseFileError(f"key '{key}': a sample time must be > 0 s, got {Ts:g}")
     pr = case.predictor
     if pr.kind == "continuous":
         for key in ("tau_f", "resonances"):

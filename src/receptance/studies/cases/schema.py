@@ -49,6 +49,10 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "frf": ("str", _OPT, None),
         "frf_n_modes": ("int", _OPT, None),
         "frf_symmetric": ("bool", _OPT, True),
+        # issue 16: what `receptance frf` steers (docs/frf.md)
+        "frf_band": ("vector", _OPT, None),
+        "frf_weighting": (("enum", ("channel", "none", "relative")), _OPT, "channel"),
+        "frf_max_order": ("int", _OPT, None),
     },
     "plant.dead_zone": {
         "right": ("vector", _REQ, None),
@@ -240,13 +244,21 @@ def convert(key: str, value: Any, kind: Any) -> Any:
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise fail()
+        if key.rsplit(".", 1)[-1] == "seed" and not 0 <= value < 2**63:
+            raise fail(" (a seed is a whole number from 0 to 2**63 - 1)")
+        if not -(2**63) <= value < 2**63:
+            raise fail(" (out of the 64-bit range)")
         return value
     if kind == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail()
-        if not np.isfinite(value) and key != "compensation.excitation.duration":
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the floats
+            raise fail(" (must be finite)") from None
+        if not np.isfinite(number) and key != "compensation.excitation.duration":
             raise fail(" (must be finite)")
-        return float(value)
+        return number
     if kind == "str_list":
         if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
             raise fail()
@@ -256,7 +268,10 @@ def convert(key: str, value: Any, kind: Any) -> Any:
             raise fail()
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
             raise fail()
-        arr = np.asarray(value, dtype=float)
+        try:
+            arr = np.asarray(value, dtype=float)
+        except OverflowError:  # an integer beyond the floats
+            raise fail(" (entries must be finite)") from None
         if not np.all(np.isfinite(arr)):
             raise fail(" (entries must be finite)")
         return _frozen(arr)
@@ -268,7 +283,10 @@ def convert(key: str, value: Any, kind: Any) -> Any:
         flat = [v for r in value for v in r]
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in flat):
             raise fail()
-        arr = np.asarray(value, dtype=float)
+        try:
+            arr = np.asarray(value, dtype=float)
+        except OverflowError:  # an integer beyond the floats
+            raise fail(" (entries must be finite)") from None
         if not np.all(np.isfinite(arr)):
             raise fail(" (entries must be finite)")
         return _frozen(arr)
@@ -283,7 +301,10 @@ def convert(key: str, value: Any, kind: Any) -> Any:
                 except ValueError:
                     raise fail(f" ({v!r} is not a complex number like \"-1+1j\")") from None
             elif isinstance(v, (int, float)) and not isinstance(v, bool):
-                c = complex(v)
+                try:
+                    c = complex(v)
+                except OverflowError:  # an integer beyond the floats
+                    raise fail(" (entries must be finite)") from None
             else:
                 raise fail()
             if not np.isfinite(c.real) or not np.isfinite(c.imag):

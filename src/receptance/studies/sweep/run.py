@@ -22,6 +22,7 @@ import json
 import logging
 import math
 import os
+import re
 import socket
 import sys
 import threading
@@ -658,7 +659,7 @@ def _dask(
     else:
         try:
             client = distributed.Client(scheduler, timeout=30)
-        except OSError as exc:
+        except (OSError, ValueError, TypeError) as exc:
             raise ReceptanceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
     try:
         nworkers = max(1, len(client.scheduler_info().get("workers", {})))
@@ -799,13 +800,14 @@ def run_sweep(
     out = Path(out)
     if out.suffix == ".parquet":
         out = out.with_suffix(".csv")
-    if out.is_dir():
-        raise CaseFileError(f"cannot write the sweep file {out}: it is a folder")
-    for up in out.parents:
-        if up.exists():
-            if not up.is_dir():
-                raise CaseFileError(f"cannot write the sweep file {out}: {up} is a file")
-            break
+    with _writable(out):  # is_dir/exists raise too (a name too long, a path under /proc)
+        if out.is_dir():
+            raise CaseFileError(f"cannot write the sweep file {out}: it is a folder")
+        for up in out.parents:
+            if up.exists():
+                if not up.is_dir():
+                    raise CaseFileError(f"cannot write the sweep file {out}: {up} is a file")
+                break
     lock = _Lock(out)
     with _writable(out):
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -853,14 +855,39 @@ class _Plan:
         return len(self.scen)
 
 
+_SCHEDULER = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d+)")
+
+
+def _check_scheduler(address: Any) -> None:
+    """A Dask scheduler address: ``[PROTOCOL://]HOST:PORT`` with a port 1..65535."""
+    form = ("give the scheduler as [tcp|tls|ws|wss|ucx://]HOST:PORT with a port from 1 to "
+            "65535, e.g. tcp://10.0.0.5:8786")
+    if not isinstance(address, str):
+        raise CaseFileError(f"scheduler must be a string address; {form}")
+    match = _SCHEDULER.fullmatch(address)
+    if match is None:
+        raise CaseFileError(f"scheduler {address!r} is not an address; {form}")
+    if not 1 <= int(match.group(3)) <= 65535:
+        raise CaseFileError(f"scheduler {address!r}: port {match.group(3)} is out of range; "
+                            f"{form}")
+
+
 def _check_where(workers: int, scheduler: str | None, dask_local: int | None) -> None:
     """Check the arguments that choose where the batches run."""
     if scheduler is not None and dask_local is not None:
         raise CaseFileError("give either scheduler (a running cluster) or dask_local, not both")
+    if scheduler is not None:
+        _check_scheduler(scheduler)
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise CaseFileError(f"workers must be a whole number >= 1, got {workers!r}")
     if dask_local is not None and (int(dask_local) != dask_local or dask_local < 1):
         raise CaseFileError(f"dask_local must be a whole number >= 1, got {dask_local!r}")
+    cpus = os.cpu_count() or 1
+    most = max(8, 4 * cpus)  # beyond this, processes only compete for the CPUs and memory
+    for name, count in (("workers", workers), ("dask_local", dask_local)):
+        if count is not None and count > most:
+            raise CaseFileError(f"{name} = {count} processes on a machine of {cpus} CPUs; "
+                                f"give at most {most} (more only compete for the CPUs)")
 
 
 def _plan(

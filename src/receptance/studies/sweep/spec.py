@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from receptance.errors import CaseFileError
+from receptance.errors import CaseFileError, check_memory
 from receptance.studies.build import BATCH_KEYS
 from receptance.studies.cases import SCHEMA, Case
 
@@ -57,6 +57,10 @@ _RANDOM_HELP = (
     "plant.dead_zone.right=uniform(0.2,1.5)"
 )
 _DISTS = ("uniform", "normal", "choice")
+#: Memory one scenario takes at least, in bytes: its row of the scenario table (about 130
+#: bytes per key, measured), its share of the batches and its row of the results.
+_SCENARIO_BYTES = 512
+_SWEEP_ADVICE = "use fewer grid values or --samples, or split the sweep into several runs"
 
 
 def key_kind(key: str) -> Any:
@@ -80,9 +84,13 @@ def key_kind(key: str) -> Any:
             for k, (kind, _, _) in ks.items()
             if kind in ("float", "int", "vector") or isinstance(kind, tuple)
         )
-        raise CaseFileError(
-            f"sweep key {key!r} is not a case key; sweepable keys are: {', '.join(allowed)}"
-        )
+        import difflib
+
+        near = difflib.get_close_matches(key, allowed, n=5, cutoff=0.5)
+        hint = (f"did you mean {', '.join(near)}?" if near else
+                f"sweepable keys are numbers or choices of the case, e.g. "
+                f"{', '.join(allowed[:6])} (all {len(allowed)}: docs/case-files.md)")
+        raise CaseFileError(f"sweep key {key!r} is not a case key; {hint}")
     return keys[leaf][0]
 
 
@@ -188,6 +196,8 @@ def parse_grid(item: str) -> GridSpec:
             ) from None
         if count < 1:
             raise CaseFileError(f"{what} {item!r}: COUNT must be >= 1; {_GRID_HELP}")
+        check_memory(count * _SCENARIO_BYTES, f"{what} {item!r}: {count} scenarios",
+                     _SWEEP_ADVICE, CaseFileError)
         if count == 1 and start != stop:
             raise CaseFileError(
                 f"{what} {item!r}: COUNT = 1 needs START = STOP (one value); {_GRID_HELP}"
@@ -362,7 +372,9 @@ def make_scenarios(
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise CaseFileError(f"--seed must be a whole number >= 0, got {seed!r}")
     shape = tuple(len(g) for g in grids)
-    total = int(np.prod(shape, dtype=int)) * samples
+    total = math.prod(shape) * samples
+    check_memory(total * _SCENARIO_BYTES * max(1, len(keys)), f"a sweep of {total} scenarios",
+                 _SWEEP_ADVICE, CaseFileError)
     values: dict[str, list[Any]] = {k: [] for k in keys}
     grid_points = list(np.ndindex(*shape)) if shape else [()]
     index = 0

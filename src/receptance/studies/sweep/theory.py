@@ -33,10 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from receptance.control import predictor as pr
 from receptance.errors import CaseFileError, DesignError
-from receptance.models.lti import discretize
-from receptance.studies.build import controller_period
+from receptance.studies.build import build_predictor, controller_period
 from receptance.studies.cases import Case, load_case
 from receptance.studies.design import design_gains
 
@@ -141,23 +139,19 @@ class LinearLoop:
         p = case.predictor
         kind = p.kind if tau > 0 else "none"
         loop = cls(K=K, Ap=np.array(zp.Ad), Bp=np.array(zp.Bd), N=N, D=D, kind=kind, h=h, Ts=Ts)
+        if kind == "discrete" and abs(float(p.Ts) - Ts) > 1e-12 * Ts:
+            raise DesignError(
+                f"the discrete FSP runs at {float(p.Ts):g} s but the controller at {Ts:g} s"
+            )
+        # the predictor the simulation runs (build_predictor): the controller's model (the
+        # measured model's M, C, K with plant.frf), its filter and its realised delay
         if kind == "continuous":
-            filt = pr.design_continuous_filter(tau, p.tau_f, p.resonances)
-            model = case.system.with_changes(delta=p.delta) if p.delta else case.system
-            zm = model.zoh(h)
-            loop.Am, loop.Bm = np.array(zm.Ad), np.array(zm.Bd)
-            loop.dn = _whole(tau, h, "plant.delay")
-            loop.filt = discretize(*filt.ss(), h, "foh")
+            mats = build_predictor(case, h=h).runtime_matrices()
+            loop.Am, loop.Bm = np.array(mats.Ad), np.array(mats.Bd)
+            loop.dn = int(mats.d)
+            loop.filt = mats.phi_siso
         elif kind == "discrete":
-            Tp = float(p.Ts)
-            if abs(Tp - Ts) > 1e-12 * Ts:
-                raise DesignError(
-                    f"the discrete FSP runs at {Tp:g} s but the controller at {Ts:g} s"
-                )
-            l = pr.delay_steps(tau, Tp, "plant.delay", "predictor.Ts")
-            dfilt = pr.design_discrete_filter(pr.poles_to_cancel(case.system, Tp), l, p.a,
-                                              Ts=Tp)
-            loop.pred = pr.DiscreteFSP(case.system, tau, dfilt, Tp).state_space()
+            loop.pred = build_predictor(case, h=h).state_space()
         return loop
 
     # ------------------------------------------------------------------ lifted loop
