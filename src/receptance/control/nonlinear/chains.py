@@ -448,8 +448,20 @@ class ChainLimitCycles:
         return {"loop": self.loop.name, "limit_cycles": [c.to_dict() for c in self.limit_cycles]}
 
 
-def _segment_intersections(P: np.ndarray, Q: np.ndarray) -> list[tuple[int, int, float, float]]:
-    """Crossings of polylines ``P`` and ``Q`` (complex): (i, j, s, t) on segments i, j."""
+def _segment_intersections(P: np.ndarray, Q: np.ndarray, rows: int = 1024
+                           ) -> list[tuple[int, int, float, float]]:
+    """Crossings of polylines ``P`` and ``Q`` (complex): (i, j, s, t) on segments i, j.
+
+    ``P`` is taken ``rows`` segments at a time (memory ``O(rows len(Q))``).
+    """
+    out: list[tuple[int, int, float, float]] = []
+    for k in range(0, max(len(P) - 1, 0), rows):
+        out += [(i + k, j, s, t) for i, j, s, t in _crossings(P[k:k + rows + 1], Q)]
+    return out
+
+
+def _crossings(P: np.ndarray, Q: np.ndarray) -> list[tuple[int, int, float, float]]:
+    """:func:`_segment_intersections` of one block."""
     p0, p1 = P[:-1], P[1:]
     q0, q1 = Q[:-1], Q[1:]
     okp = np.isfinite(p0) & np.isfinite(p1)
