@@ -172,3 +172,26 @@ def test_cli_band_and_order_are_used(hammer_file, tmp_path):
     assert out["choices"]["max_order"] == 40 and out["choices"]["weighting"] == "none"
     assert np.all(np.abs(np.sort(out["freq_hz"]) / FREQS - 1) < 1e-4)
     assert (tmp_path / "stabilisation.png").stat().st_size > 5000
+
+
+def test_case_file_keys_steer_the_identification(tmp_path):
+    from receptance.errors import CaseFileError
+    from receptance.models.frf.identify import write_frf_csv
+    from receptance.studies.cases import builtin_text, load_case
+
+    true = load_case("case3").system
+    data = synthetic_frf(true, 0.2, 10.0, 0.01, noise=0.01, seed=3)
+    write_frf_csv(data, tmp_path / "h.csv")
+    keys = 'frf = "h.csv"\nfrf_band = [0.5, 8.0]\nfrf_weighting = "none"\nfrf_max_order = 12\n'
+    text = builtin_text("case3").replace("delay = 0.1\n", "delay = 0.1\n" + keys)
+    (tmp_path / "c.toml").write_text(text)
+    model = load_case(tmp_path / "c.toml").measured_model
+    direct = identify(data, band=(0.5, 8.0), weighting="none", max_order=12).model
+    np.testing.assert_array_equal(model.poles, direct.poles)
+    for bad, message in [('frf_band = [0.5]', "f_min, f_max"),
+                         ('frf_weighting = "heavy"', "frf_weighting"),
+                         ('frf_max_order = 1', "max_order")]:
+        t = builtin_text("case3").replace("delay = 0.1\n", f'delay = 0.1\nfrf = "h.csv"\n{bad}\n')
+        (tmp_path / "b.toml").write_text(t)
+        with pytest.raises(CaseFileError, match=message):
+            _ = load_case(tmp_path / "b.toml").measured_model
