@@ -166,3 +166,33 @@ def test_bad_delay_variations_are_refused(sys1, var, match):
     with pytest.raises(SimulationError, match=match):
         simulate(TruePlant(sys1, 0.2, delay_variation=DelayVariation(**var)), _gains(),
                  t_final=2.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0])
+
+
+def test_two_inputs_with_a_varying_delay_agree_and_match_the_replay(sys2):
+    """Two actuators share the network (one packet carries both commands): numpy = numba,
+    and the states match the definition's replay by RK45."""
+    from scipy.integrate import solve_ivp
+
+    var = DelayVariation("sine", amplitude=0.07, frequency=0.8, order="fifo")
+    plant = TruePlant(sys2, 0.23, delay_variation=var)
+    ctl = Controller(np.array([[-1.0, -0.5], [-0.3, -1.0]]), np.array([[-0.5, 0.0],
+                                                                       [0.0, -0.5]]),
+                     0.1, inverse="none")
+    kw = dict(t_final=4.0, h=0.01, x0=[1.0, -0.5], xdot0=[0.0, 0.2])
+    a = simulate(plant, ctl, engine="numpy", **kw)
+    b = simulate(plant, ctl, engine="compiled", **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+    A, Bs = sys2.first_order()
+    tau = var.delays(a.t, plant.true_delay(1), np.ones(1))[0]
+    arr = a.t + tau
+    y = np.concatenate([a.x[0, 0], a.xdot[0, 0]])
+    switch = np.unique(np.concatenate([arr[arr < a.t[-1]], a.t]))
+    out = {0.0: y}
+    for t0, t1 in zip(switch[:-1], switch[1:], strict=True):
+        k = _applied(arr, 0.5 * (t0 + t1), "fifo")
+        f = Bs @ (a.u_bar[k, 0] if k >= 0 else np.zeros(2))
+        y = solve_ivp(lambda _t, y, f=f: A @ y + f, (t0, t1), y, rtol=1e-12,
+                      atol=1e-14).y[:, -1]
+        out[float(t1)] = y
+    xs = np.array([out[float(t)] for t in a.t])
+    assert np.max(np.abs(xs - np.concatenate([a.x[:, 0], a.xdot[:, 0]], axis=1))) < 1e-9
