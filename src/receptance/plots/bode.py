@@ -158,6 +158,7 @@ def plot_bode(
     r0 = responses[0]
     unit = f" [{r0.unit}]" if r0.unit else ""
     ax_m.set_ylabel(ylabel or f"|{r0.name}|{unit}")
+    _plain_log_labels(ax_m)
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [rad/s]")
     _floor_phase(ax_p)
@@ -321,6 +322,7 @@ def plot_filter(view: Any, *, title: str = "") -> Figure | None:
     ax_m.plot([err.omega[k]], [abs(err.values[k, 0, 0])], "v", color="C1", ms=7,
               label=f"deepest notch at {err.omega[k]:.4g} rad/s")
     ax_m.set_ylabel("magnitude [-]")
+    _plain_log_labels(ax_m)
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [rad/s]")
     _floor_phase(ax_p)
