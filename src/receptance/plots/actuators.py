@@ -45,7 +45,8 @@ def plot_chain_limit_cycles(rows: Sequence[dict[str, Any]], *, title: str = "",
         best = row["best"]
         pred = row["predicted"]
         # the plane of harmonic balance, around the solutions
-        lo = max(chain.threshold(), 1e-6) * 1.001
+        thr = chain.threshold()
+        lo = max(thr if np.isfinite(thr) else 1.0, 1e-6) * 1.001
         A = lo + np.geomspace(1e-4 * lo, 50.0 * max(lo, 1.0), 400)
         with np.errstate(divide="ignore", invalid="ignore"):
             N = np.array([complex(np.squeeze(chain.harmonics(a).N)) for a in A])

@@ -235,3 +235,18 @@ def test_steady_output_harmonics_equal_the_quadrature(chain):
         # it is periodic and the play operator leaves it unchanged (a fixed point)
         again = chain.apply(bias + A * np.sin(np.concatenate([th, th])), initial=y[-1])
         np.testing.assert_allclose(again[-th.size:], y, atol=1e-12)
+
+
+@pytest.mark.parametrize("chain", CHAINS + [ActuatorChain(dead_zone=(0.5, 0.3),
+                                                          backlash=(0.05, 0.1))])
+def test_threshold_is_where_the_first_harmonic_starts(chain):
+    thr = chain.threshold()
+    assert abs(chain.harmonics(thr * (1 - 1e-6)).N) == 0
+    assert abs(chain.harmonics(thr * (1 + 1e-3)).N) > 0
+
+
+def test_a_saturation_inside_the_play_never_moves_the_gear():
+    chain = ActuatorChain(saturation=(0.1, -0.1), backlash=(0.15, 0.15))
+    assert chain.threshold() == np.inf
+    lp = loop_from_callable(lambda w: 5 / (1j * w + 1) ** 3)
+    assert predict_chain_limit_cycles(lp, chain).limit_cycles == []

@@ -207,15 +207,23 @@ class ActuatorChain:
         return bool(ok and (self.backlash is None or self.backlash[0] == self.backlash[1]))
 
     def threshold(self) -> float:
-        """The amplitude below which a zero-mean sinusoid gives no first harmonic."""
-        d = 0.0 if self.dead_zone is None else min(self.dead_zone)
+        """The amplitude of a zero-mean sinusoid below which the output has no first harmonic.
+
+        Dead zone: ``min(b_r, b_l)``; with backlash, the smallest ``A`` whose static swing
+        ``g(A) - g(-A)`` exceeds the play ``b_r' + b_l'`` (``inf`` if a saturation never lets
+        it); otherwise 0.
+        """
         if self.backlash is None:
-            return d
-        # the static output's swing must exceed the play
-        half = 0.5 * sum(self.backlash)
-        if self.dead_zone is None:
-            return half
-        return max(self.dead_zone) + half  # a conservative start (exact when symmetric)
+            return 0.0 if self.dead_zone is None else float(min(self.dead_zone))
+        play = float(sum(self.backlash))
+
+        def swing(a: float) -> float:
+            return float(self.static(a) - self.static(-a)) - play
+
+        top = 1.0 + 2.0 * play + 2.0 * sum(self.dead_zone or (0.0, 0.0))
+        if swing(top) <= 0:
+            return float("inf")  # the saturation's range is within the play
+        return float(brentq(swing, 0.0, top, xtol=1e-15 * top)) if swing(0.0) < 0 else 0.0
 
     # ------------------------------------------------------------ harmonics
     def harmonics(self, A: Any, bias: Any = 0.0) -> FirstHarmonic:
@@ -562,6 +570,8 @@ def predict_chain_limit_cycles(
     grid = grid[(grid > 0) & (grid < np.pi / loop.Ts)] if loop.is_discrete else grid[grid > 0]
     if grid.size < 3:
         raise DesignError("the frequency grid needs at least 3 positive frequencies")
+    if not np.isfinite(chain.threshold()):  # the gear never leaves its gap
+        return ChainLimitCycles(chain=chain, loop=loop, limit_cycles=[])
     scale = max([chain.threshold(), *(abs(k) for k in chain._kinks),
                  *(chain.backlash or ()), 1e-3])
     lo, hi = amplitude_range or (max(chain.threshold(), 1e-9 * scale) * (1 + 1e-9), 1e4 * scale)
