@@ -280,6 +280,10 @@ class PlantSpec:
         Highest pLSCF order (None: automatic).
     dead_zone : DeadZoneSpec or None
         The true dead zone, or None without ``[plant.dead_zone]``.
+    delay_variation : DelayVariationSpec or None
+    saturation, backlash, dead_zone_schedule : optional
+        The true actuator beyond the dead zone (issue 14): ``[plant.saturation]``,
+        ``[plant.backlash]``, ``[plant.dead_zone_schedule]``; :meth:`actuator_kwargs`.
     """
 
     M: np.ndarray | None
