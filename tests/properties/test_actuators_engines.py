@@ -178,3 +178,18 @@ def test_two_inputs_each_with_its_own_chain():
         y = backlash(y, bl[0][i], bl[1][i])
         np.testing.assert_allclose(r.u_bar[:, 0, i], y, rtol=0, atol=1e-12)
         assert np.ptp(r.u_hat[:, 0, i]) > 0.1
+
+
+def test_the_solve_ivp_reference_plant_sees_the_same_actuator():
+    """method='reference' integrates the plant by solve_ivp from the same u_bar."""
+    case = load_case("case1")
+    s = case.simulation
+    nominal = build_plant(case, {})
+    plant = TruePlant(nominal.system, nominal.delay, saturation=SAT, backlash=BL,
+                      deadzone_schedule=SCHED)
+    a, b = (simulate(plant, build_controller(case, compiled=False), t_final=3.0, h=s.step,
+                     x0=s.x0, xdot0=s.xdot0, batch=3, engine="numpy", method=m)
+            for m in ("exact", "reference"))
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.u_bar, b.u_bar, rtol=0, atol=1e-10)
+    assert np.ptp(a.u_bar) > 0.5
