@@ -150,14 +150,19 @@ def case_frequency(
     d = design_gains(case)
     p = case.predictor
     has_pred = p.kind != "none" and case.delay > 0
+    # a continuous FSP beside a sampled design: the loop would mix s and z; not drawn
+    mixed = has_pred and p.kind == "continuous" and d.domain == "sampled"
     available = [k for k in LOOPS if k == "delay-free" or (case.delay > 0 and
-                 (k == "delayed" or has_pred))]
+                 (k == "delayed" or (has_pred and not mixed)))]
     chosen = list(available if loops is None else loops)
     for k in chosen:
         if k not in LOOPS:
             raise CaseFileError(f"unknown loop {k!r}; choose from {', '.join(LOOPS)}")
         if k not in available:
-            why = "no delay" if case.delay == 0 else "no predictor ([predictor] kind = 'none')"
+            why = ("no delay" if case.delay == 0 else
+                   "a continuous predictor with a sampled design: set predictor.kind = "
+                   "'discrete' or design.domain = 'continuous'" if mixed else
+                   "no predictor ([predictor] kind = 'none')")
             raise CaseFileError(f"case {case.name!r} has no {k} loop ({why}); choose from "
                                 f"{', '.join(available)}")
     Ts = None
@@ -167,6 +172,10 @@ def case_frequency(
         Ts = float(p.Ts)
     units = case_units(case)
     notes: list[str] = []
+    if mixed:
+        notes.append("no predictor loop: the continuous predictor and the sampled design "
+                     "would mix s and z")
+        has_pred = False
     tau = float(case.delay)
     if Ts is not None:
         tau_l = realised_delay(case, Ts)

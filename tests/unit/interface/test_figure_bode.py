@@ -13,6 +13,7 @@ from matplotlib.text import Text
 from receptance.cli import main
 from receptance.control.nonlinear.loops import predictor_loop
 from receptance.control.roots import delayed_loop_roots
+from receptance.errors import CaseFileError
 from receptance.plots import bode as pb
 from receptance.plots import study as ps
 from receptance.plots.style import clipped_texts, min_font
@@ -160,3 +161,12 @@ def test_predictor_delay_margin_predicts_the_true_delay_the_sampled_loop_tolerat
     assert 0 < dm < case.delay
     stable = constant_stable(case, [(dm - Ts) / case.delay, (dm + Ts) / case.delay])
     assert [bool(s) for s in stable] == [True, False]
+
+
+def test_a_continuous_predictor_with_a_sampled_design_has_no_predictor_loop():
+    case = load_case("case1", ["design.domain='sampled'", "design.Ts=0.1"])
+    v = case_frequency(case, points=200)
+    assert list(v.loops) == ["delay-free", "delayed"] and v.Ts == pytest.approx(0.1)
+    assert v.filter is None and any("mix s and z" in n for n in v.notes)
+    with pytest.raises(CaseFileError, match="continuous predictor with a sampled design"):
+        case_frequency(case, loops=["predictor"], points=200)
