@@ -121,6 +121,8 @@ def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
     -------
     FRFData
     """
+    if not isinstance(path, (str, Path)):
+        raise DataError(f"an FRF file is named by a path (str or Path), got {path!r}")
     suffix = Path(path).suffix.lower()
     time_kw = {k: kwargs.pop(k) for k in _TIME_OPTIONS if k in kwargs}
     if suffix in _CSV_SUFFIXES:
