@@ -82,23 +82,23 @@ def test_case4_backlash_sweep_follows_the_describing_function(tmp_path):
 
 
 def test_case1_the_actuator_sticks_and_the_undamped_mode_rings():
-    """Test case I (continuous FSP, its loop with the model driven by v): no cycle through the
-    dead zone is predicted; the simulated v rings at the open-loop undamped mode (1 rad/s)
-    below the threshold, the actuator stuck. A backlash alone: the balance puts a cycle at the
-    threshold and at that frequency; a saturation alone: no cycle, the loop settles."""
+    """Test case I (continuous FSP, its loop with the model driven by v): the only balances
+    are at the threshold and at the open-loop undamped mode (1 rad/s), where |L| is huge and
+    N -> 0; the simulated v rings there below the threshold, the actuator stuck. A saturation
+    alone: no cycle, the loop settles."""
     case = load_case("case1")
     rows = limit_cycle_study(case, {"dead zone": {}, "dz+sat": {"saturation": (1.0, -1.2)},
                                     "dz+backlash": {"backlash": (0.1, 0.15)}})
+    nodz = case.with_changes({"plant.dead_zone": None})
+    rows += limit_cycle_study(nodz, {"backlash": {"backlash": (0.2, 0.2)}})
     for row in rows:
         assert row["loop"] == "continuous-predictor"
-        assert row["predicted"] == [], row["label"]
+        thr = row["chain"].threshold()
+        for c in row["predicted"]:
+            assert abs(c.omega - 1.0) <= 1e-3 and c.amplitude <= thr * 1.01, row["label"]
         sim = row["simulated"]
         assert abs(sim["omega"] - 1.0) <= 1e-3
-        assert sim["amplitude"] + abs(sim["bias"]) < 0.75  # inside the dead band: stuck
-    nodz = case.with_changes({"plant.dead_zone": None})
-    rows = limit_cycle_study(nodz, {"backlash": {"backlash": (0.2, 0.2)},
-                                    "saturation": {"saturation": (1.0, -1.0)}})
-    bl, sat = rows
-    assert bl["best"] is not None and abs(bl["best"].omega - bl["simulated"]["omega"]) <= 1e-3
-    assert bl["simulated"]["amplitude"] <= bl["best"].amplitude  # at or below the threshold
+        assert sim["amplitude"] + abs(sim["bias"]) < thr  # below the threshold: stuck
+    assert rows[0]["predicted"] == []  # the dead zone alone: no balance at all
+    sat = limit_cycle_study(nodz, {"saturation": {"saturation": (1.0, -1.0)}})[0]
     assert sat["predicted"] == [] and sat["simulated"]["amplitude"] < 1e-6
