@@ -7,6 +7,7 @@ messages say what was wrong and what to change.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 __all__ = [
     "ReceptanceError",
@@ -16,6 +17,7 @@ __all__ = [
     "SimulationError",
     "DataError",
     "check_memory",
+    "numeric",
 ]
 
 
@@ -85,3 +87,36 @@ def check_memory(nbytes: float, what: str, advice: str,
         return
     raise error(f"{what} would need about {_size(nbytes)} of memory; this machine has "
                 f"{_size(total)}: {advice}")
+
+
+def numeric(value: Any, name: str, error: type[ReceptanceError] = ReceptanceError,
+            dtype: Any = float) -> Any:
+    """``value`` as a numpy array of ``dtype`` (a 0-d array for a scalar), or ``error``.
+
+    Parameters
+    ----------
+    value : Any
+        A number or an array-like of numbers.
+    name : str
+        The argument's name, for the message.
+    error : type
+        The :class:`ReceptanceError` subclass to raise.
+    dtype : numpy dtype
+        ``float`` (default) or ``complex``.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    ReceptanceError
+        (``error``) ``value`` is not numeric (``None``, a word, ragged lists).
+    """
+    import numpy as np
+
+    try:
+        return np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError, OverflowError):
+        kind = "complex numbers" if dtype is complex else "numbers"
+        raise error(f"{name} must be {kind}, got {value!r:.80}") from None

@@ -4,11 +4,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import hashlib
 import json
 import multiprocessing
 import os
 import pickle
 import re
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -154,6 +158,69 @@ def _noise_signals(case: Case, horizon: float) -> tuple[np.ndarray, np.ndarray]:
     return np.arange(count) * T, spec.samples(count, 2 * case.n, 1)[:, 0, :]
 
 
+#: folder (inside a case's figure folder) holding each figure's input digest
+_KEYS = ".figure-inputs"
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> bytes:
+    """A digest of the code that draws: every source file of the package and the versions of
+    numpy and matplotlib (any change redraws every figure)."""
+    import matplotlib
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.blake2b(digest_size=20)
+    h.update(f"{np.__version__} {matplotlib.__version__} {sys.version}".encode())
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.digest()
+
+
+def _feed(h: Any, value: Any) -> None:
+    """Hash ``value`` exactly: arrays by their bytes, dataclasses field by field."""
+    if isinstance(value, np.ndarray):
+        h.update(f"a{value.dtype.str}{value.shape}".encode())
+        h.update(np.ascontiguousarray(value).tobytes())
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        h.update(type(value).__qualname__.encode())
+        for f in dataclasses.fields(value):
+            if not f.compare:  # a cache, not an input
+                continue
+            h.update(f.name.encode())
+            _feed(h, getattr(value, f.name))
+    elif isinstance(value, dict):
+        h.update(b"{")
+        for k in sorted(value, key=repr):
+            _feed(h, k)
+            _feed(h, value[k])
+        h.update(b"}")
+    elif isinstance(value, (list, tuple)):
+        h.update(f"[{len(value)}".encode())
+        for v in value:
+            _feed(h, v)
+    else:
+        with np.printoptions(threshold=sys.maxsize, precision=17):
+            h.update(f"{type(value).__qualname__}:{value!r}".encode())
+
+
+def _figure_digest(case: Case, study: Any, spec: Any, inputs: Any,
+                   formats: tuple[str, ...]) -> str:
+    """What a figure file is drawn from: the code, the case, the study's figure spec and
+    changes, the drawer's input (every array of every result) and the formats."""
+    h = hashlib.blake2b(_code_digest(), digest_size=20)
+    _feed(h, (case, study.changes, spec, formats))
+    _feed(h, dataclasses.replace(inputs, analyses={}, noise=None, frequency=None))
+    for name, a in sorted(inputs.analyses.items()):
+        h.update(name.encode())
+        h.update(json.dumps(jsonable(a.to_dict()), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _redraw() -> bool:
+    return os.environ.get("RECEPTANCE_REDRAW", "").strip() not in ("", "0")
+
+
 def draw_study(case: Case, result: StudyResult, out_dir: Path,
                formats: tuple[str, ...] = ("png",)) -> list[FigureFile]:
     """Draw the figures of a study run into ``out_dir``; set ``result.figures``.
@@ -164,7 +231,10 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
     compares with works of the dissertation's bibliography cites them in the caption.
 
     Each ``FigureSpec.kind`` of the study is drawn by the drawer registered for it in
-    :data:`receptance.plots.study.FIGURE_KINDS`.
+    :data:`receptance.plots.study.FIGURE_KINDS`. A figure whose files are there from an
+    earlier run, drawn from the same input (the same code, case, figure and every number of
+    the results it shows: a digest kept in ``out_dir/.figure-inputs``), is not drawn again;
+    ``RECEPTANCE_REDRAW=1`` draws every figure.
 
     Parameters
     ----------
@@ -209,15 +279,29 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
         def noise(results: list[Any] = results) -> tuple[np.ndarray, np.ndarray]:
             return _noise_signals(derive_case(case, study.changes), float(results[0].t[-1]))
 
-        fig = kind.draw(ps.FigureInput(
+        inputs = ps.FigureInput(
             kind=spec.kind, results=results, labels=labels, title=title, units=units,
             layout=spec.layout, analyses=dict(analyses or {}), noise=noise,
-            frequency=frequency))
-        if fig is None:
-            continue
+            frequency=frequency)
         stem = figure_stem(study, spec)  # descriptive; the figure's number as an alias
-        paths = ps.save_figure(fig, out_dir / stem, formats=formats,
-                               aliases=(spec.key,) if stem != spec.key else ())
+        aliases = (spec.key,) if stem != spec.key else ()
+        paths = [out_dir / f"{stem}.{fmt}" for fmt in formats]
+        key_file = out_dir / _KEYS / f"{stem}.key"
+        digest = _figure_digest(case, study, spec, inputs, formats)
+        wanted = paths + [out_dir / f"{a}.{fmt}" for a in aliases for fmt in formats]
+        try:
+            kept = (not _redraw() and key_file.read_text(encoding="utf-8") == digest
+                    and all(p.is_file() for p in wanted))
+        except OSError:
+            kept = False
+        if not kept:
+            key_file.unlink(missing_ok=True)
+            fig = kind.draw(inputs)
+            if fig is None:
+                continue
+            paths = ps.save_figure(fig, out_dir / stem, formats=formats, aliases=aliases)
+            key_file.parent.mkdir(parents=True, exist_ok=True)
+            key_file.write_text(digest, encoding="utf-8")
         what = "; ".join(labels) if kind.labels_in_caption else ""
         caption = f"{head} ({case.name}, our run): {study.title}" + (f" - {what}" if what else "")
         if spec.caption:
@@ -560,7 +644,13 @@ def run_cases(
     from receptance import __version__
 
     t0 = time.perf_counter()
-    specs = list(case_specs) if case_specs else builtin_names()
+    if isinstance(case_specs, (str, Path, Case)):
+        case_specs = [case_specs]  # one case
+    try:
+        specs = list(case_specs) if case_specs else builtin_names()
+    except TypeError:
+        raise CaseFileError("case_specs must be a list of cases, names or paths, got "
+                            f"{type(case_specs).__name__}") from None
     cases = [as_case(c) for c in specs]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from receptance.errors import DesignError, SimulationError, check_memory
+from receptance.errors import DesignError, SimulationError, check_memory, numeric
 
 __all__ = [
     "BacklashInverse",
@@ -406,6 +406,9 @@ class UIOEstimator:
         DesignError
             If ``delay`` is not a whole multiple of ``Ts``.
         """
+        from receptance.models.system import as_model
+
+        system = as_model(system, second_order=True)
         Ts = _check_Ts(Ts)
         d = delay / Ts
         if abs(d - round(d)) > 1e-9 * max(1.0, d):
@@ -843,8 +846,11 @@ class SaturationHandling(_Compensation):
         return np.maximum(np.minimum(v, up), lo), side
 
     def unclipped(self) -> np.ndarray:
-        """1 where the command of ``k-d-1`` was not clipped, else 0."""
-        return (self.oldest() == 0).astype(float)
+        """The gate of the other laws at ``k-d-1``: 0 where that command was clipped by an
+        adapting limit (its ``omega`` is then the limit's), else 1 (a fixed limit's clip
+        still measures the dead zone and the play: the actuator does not saturate below
+        the range the limits give)."""
+        return np.where(self.step_gain > 0.0, (self.oldest() == 0).astype(float), 1.0)
 
     def bind(self, Ts: float, history: int) -> None:
         """As :meth:`_Compensation.bind`; the limit law needs ``gain Ts <= 1``."""
@@ -1154,6 +1160,7 @@ def small_gain_check(
     """
     from scipy.optimize import minimize_scalar
 
+    gain = float(numeric(gain, "the adaptation gain", DesignError))
     if not np.isfinite(gain) or gain <= 0:
         raise DesignError(f"the adaptation gain must be > 0, got {gain}")
     Ts = _check_Ts(Ts)

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from receptance.errors import DesignError, ModelError
-from receptance.models.system import Eigen, ReceptanceModel, as_matrix
+from receptance.errors import DesignError, ModelError, numeric
+from receptance.models.system import Eigen, ReceptanceModel, as_matrix, as_model
 
 __all__ = [
     "CallableReceptance",
@@ -265,7 +265,7 @@ def _alpha_for(alpha: Any, count: int, m: int, what: str) -> np.ndarray:
     """Alpha vectors (count, m) for the given targets; default all ones."""
     if alpha is None:
         return np.ones((count, m), dtype=complex)
-    a = np.asarray(alpha, dtype=complex)
+    a = numeric(alpha, "alpha", DesignError, complex)
     if a.ndim == 1:
         a = np.broadcast_to(a, (count, a.size)) if count else a.reshape(0, a.size)
     if a.shape != (count, m):
@@ -457,6 +457,7 @@ def partial_assignment(
         Targets not closed under conjugation or repeated, a target at an open-loop
         pole, an uncontrollable moved mode, a singular or badly conditioned system.
     """
+    model = as_model(model, "model")
     eig = model.eig()
     n, m = model.n, model.m
     delay = _check_delay(delay)
@@ -509,6 +510,14 @@ def partial_assignment(
                 "the sampled design is delay-free (the discrete FSP handles the delay); "
                 "set delay to 0"
             )
+    if domain == "continuous" and delay:
+        worst = float(np.max(np.abs(targets_arr.real))) * float(delay)
+        if worst > 700.0:  # e^{mu tau} beyond the floats: gains would come out 0 or inf
+            raise DesignError(
+                f"a delay-aware design scales the equations by e^(mu tau), and |Re(mu)| tau = "
+                f"{worst:.3g} is beyond the floating-point range (at most 700); use a shorter "
+                "delay, targets nearer the imaginary axis, or a predictor instead of a "
+                "delay-aware design")
     blocks: list[tuple[complex, np.ndarray, np.ndarray, str]] = []
     for i in _half_set(targets_arr):
         mu = targets_arr[i]
@@ -579,6 +588,7 @@ def full_assignment(
     -------
     Design
     """
+    model = as_model(model, "model")
     n, m = model.n, model.m
     delay = _check_delay(delay)
     given = _complex_list(poles, "poles")

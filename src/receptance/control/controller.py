@@ -32,7 +32,7 @@ from receptance.control.adaptive import (
     SquareWave,
     UIOEstimator,
 )
-from receptance.errors import DesignError, SimulationError
+from receptance.errors import DesignError, SimulationError, numeric
 
 __all__ = ["Controller", "INVERSES"]
 
@@ -136,12 +136,14 @@ class Controller:
         saturation: SaturationHandling | None = None,
         backlash: BacklashInverse | None = None,
     ) -> None:
-        F = np.asarray(F, dtype=float)
-        G = np.asarray(G, dtype=float)
+        F = numeric(F, "F", DesignError)
+        G = numeric(G, "G", DesignError)
         if F.ndim == 1:
             F = F[None, :]
         if G.ndim == 1:
             G = G[None, :]
+        if F.ndim != 2 or F.size == 0:
+            raise DesignError(f"F must be an (m, n) gain matrix, got shape {F.shape}")
         m, n = F.shape
         self.F = _gain(F, m, n, "F")
         self.G = _gain(G, m, n, "G")

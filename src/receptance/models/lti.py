@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from receptance.errors import ModelError, SimulationError
+from receptance.errors import ModelError, SimulationError, numeric
 
 __all__ = [
     "DelayLine",
@@ -508,6 +508,8 @@ class DelayLine:
     """
 
     def __init__(self, steps: int, width: int) -> None:
+        for name, v in (("steps", steps), ("width", width)):
+            numeric(v, name, SimulationError)
         if int(steps) != steps or steps < 0:
             raise SimulationError(f"a delay line needs a whole number of steps >= 0, got {steps}")
         if int(width) != width or width < 1:

@@ -16,7 +16,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import scipy.linalg as sla
 
-from receptance.errors import ModelError
+from receptance.errors import ModelError, numeric
 
 __all__ = [
     "Eigen",
@@ -24,6 +24,7 @@ __all__ = [
     "SecondOrderSystem",
     "ZOHModel",
     "as_matrix",
+    "as_model",
     "perturbed_receptance",
     "sort_eigenvalues",
 ]
@@ -418,7 +419,7 @@ class SecondOrderSystem:
     # ------------------------------------------------------------- receptance
     def dynamic_stiffness(self, s: complex | np.ndarray) -> np.ndarray:
         """``Z(s) = M s^2 + C s + K``, shape ``s.shape + (n, n)``."""
-        s_arr = np.asarray(s, dtype=complex)[..., None, None]
+        s_arr = numeric(s, "s", ModelError, complex)[..., None, None]
         return self._M * s_arr**2 + self._C * s_arr + self._K
 
     def receptance(self, s: complex | np.ndarray) -> np.ndarray:
@@ -524,6 +525,7 @@ class SecondOrderSystem:
         Ts : float
             Sample time [s], > 0.
         """
+        Ts = float(numeric(Ts, "Ts", ModelError)) if np.ndim(Ts) == 0 else Ts
         if not np.isfinite(Ts) or Ts <= 0:
             raise ModelError(f"Ts must be a positive finite sample time, got {Ts}")
         cached = self._zoh_cache.get(float(Ts))
@@ -581,3 +583,33 @@ class SecondOrderSystem:
         A, Bs = self.first_order()
         N = A.shape[0]
         return control.ss(A, Bs, np.eye(N), np.zeros((N, self.m)))
+
+
+def as_model(value: Any, name: str = "system", *, second_order: bool = False) -> Any:
+    """``value`` when it is a model the design functions can use, else a :class:`ModelError`.
+
+    Parameters
+    ----------
+    value : Any
+        A :class:`SecondOrderSystem` or a :class:`ReceptanceModel` (an identified modal model).
+    name : str
+        The argument's name, for the message.
+    second_order : bool
+        Require a :class:`SecondOrderSystem` (``M``, ``C``, ``K`` needed).
+
+    Returns
+    -------
+    SecondOrderSystem or ReceptanceModel
+
+    Raises
+    ------
+    ModelError
+        ``value`` is something else (``None``, a case name, an array ...).
+    """
+    if isinstance(value, SecondOrderSystem):
+        return value
+    if not second_order and isinstance(value, ReceptanceModel):
+        return value
+    want = "a SecondOrderSystem" if second_order else "a SecondOrderSystem or a modal model"
+    raise ModelError(f"{name} must be {want} (e.g. SecondOrderSystem(M, C, K, B) or "
+                     f"load_case(...).system), got {type(value).__name__}")

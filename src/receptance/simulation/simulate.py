@@ -51,8 +51,8 @@ from receptance.control.nonlinear.actuators import (
     Saturation,
     saturation_limits,
 )
-from receptance.errors import ReceptanceError, SimulationError, check_memory
-from receptance.models.system import SecondOrderSystem
+from receptance.errors import ReceptanceError, SimulationError, check_memory, numeric
+from receptance.models.system import SecondOrderSystem, as_model
 from receptance.simulation import delay as dly
 from receptance.simulation import loop as lp
 from receptance.simulation.result import Result
@@ -198,7 +198,7 @@ class TruePlant:
         deadzone_schedule: Any = None,
         delay_variation: Any = None,
     ) -> None:
-        self.system = system
+        self.system = system = as_model(system, second_order=True)
         self.n, self.m = system.n, system.m
         if not np.isfinite(delay) or delay < 0:
             raise SimulationError(f"the delay must be >= 0 s, got {delay}")
@@ -532,6 +532,13 @@ def simulate(
     -------
     Result
     """
+    if not isinstance(plant, TruePlant):
+        raise SimulationError(f"plant must be a TruePlant (TruePlant(system, delay, ...)), got "
+                              f"{type(plant).__name__}")
+    if not (callable(getattr(controller, "reset", None))
+            and callable(getattr(controller, "step", None))):
+        raise SimulationError("controller must be a Controller (build_controller(case)) or an "
+                              f"object with reset() and step(), got {type(controller).__name__}")
     n, m = plant.n, plant.m
     N = 2 * n
     if not np.isfinite(h) or h <= 0:
@@ -547,8 +554,8 @@ def simulate(
     c_steps = steps_of(controller.dt, h, "the controller period")
     if c_steps < 1:
         raise SimulationError("the controller period must be >= h")
-    x0 = np.asarray(x0, dtype=float)
-    xdot0 = np.asarray(xdot0, dtype=float)
+    x0 = numeric(x0, "x0", SimulationError)
+    xdot0 = numeric(xdot0, "xdot0", SimulationError)
     for name, a in (("x0", x0), ("xdot0", xdot0)):
         if a.shape[-1:] != (n,) or a.ndim > 2:
             raise SimulationError(f"{name} must have shape ({n},) or (batch, {n}), got {a.shape}")

@@ -29,6 +29,9 @@ def analyze_case(case: Case, loop: str = "delay-free", input_index: int = 0) -> 
     input_index : int
         Which input's dead zone is analysed (the others are taken as linear).
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     if loop not in LOOP_KINDS:
         raise CaseFileError(f"loop must be one of {', '.join(LOOP_KINDS)}, got {loop!r}")
     dz = case.plant.dead_zone

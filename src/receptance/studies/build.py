@@ -145,6 +145,9 @@ def build_controller(
         Compiled (numba) controller step; default (None): compiled (see
         :class:`~receptance.control.controller.Controller`).
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     if design is None:
         design = design_gains(case)
     Ts = controller_period(case)
@@ -179,6 +182,9 @@ def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlan
         Per-scenario values for ``plant.dead_zone.right``/``left`` ((batch, m)) and
         ``simulation.model_error.alpha_*`` ((batch,)).
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     o = overrides or {}
     me = case.simulation.model_error
     dz = case.plant.dead_zone
@@ -275,6 +281,9 @@ def simulate_case(
     Result
         ``result.metrics()`` is JSON-ready.
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     o, batch = _overrides(case, batch_overrides)
     s = case.simulation
     h = float(s.step)

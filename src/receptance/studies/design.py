@@ -43,6 +43,9 @@ def design_gains(case: Case, system: SecondOrderSystem | None = None) -> Design:
     system : SecondOrderSystem, optional
         Receptance model to design from (default: the case's nominal plant).
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     sys_ = case.design_model if system is None else system
     d = case.design
     delay = case.delay if d.delay_aware else 0.0
@@ -208,6 +211,9 @@ def design_case(case: Case, *, roots: int = 6) -> CaseDesign:
     roots : int
         How many rightmost delayed-loop roots to report.
     """
+    from receptance.studies.cases.loader import require_case
+
+    case = require_case(case)
     system = case.controller_model
     design = design_gains(case)
     cl = closed_loop_poles(system, design.F, design.G)

@@ -22,7 +22,7 @@ from receptance.control.nonlinear.describing import (
     dead_zone_harmonics,
     describing_function,
 )
-from receptance.errors import ModelError
+from receptance.errors import ModelError, numeric
 
 __all__ = [
     "CompensationErrorBound",
@@ -62,7 +62,7 @@ def dead_zone(u: Any, right: Any, left: Any, *, check: bool = True) -> np.ndarra
     ModelError
         Negative or non-finite break points (when ``check`` is true).
     """
-    u = np.asarray(u, dtype=float)
+    u = numeric(u, "u", ModelError)
     if check:
         right = _break_points(right, "right")
         left = _break_points(left, "left")
@@ -172,7 +172,7 @@ def exact_inverse(v: Any, right: Any, left: Any, *, check: bool = True) -> np.nd
         ``u_hat``; ``dead_zone(exact_inverse(v, b_r, b_l), b_r, b_l) == v`` up to one rounding
         of ``v + b`` (exactly when ``v + b`` is representable).
     """
-    v = np.asarray(v, dtype=float)
+    v = numeric(v, "v", ModelError)
     if check:
         right = _break_points(right, "right")
         left = _break_points(left, "left")

@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from receptance.errors import DesignError, SimulationError
+from receptance.errors import DesignError, SimulationError, numeric
 from receptance.models.lti import tf_to_ss
 
 __all__ = [
@@ -181,13 +181,13 @@ def design_continuous_filter(tau: float, tau_f: float, resonances: Any) -> Conti
         ``tau_f <= 0``, ``tau < 0``, a resonance ``<= 0`` or repeated, or an
         ill-conditioned system (resonances too close together).
     """
-    tau = float(tau)
-    tau_f = float(tau_f)
+    tau = float(numeric(tau, "tau", DesignError))
+    tau_f = float(numeric(tau_f, "tau_f", DesignError))
     if not np.isfinite(tau) or tau < 0:
         raise DesignError(f"tau must be a finite delay >= 0 [s], got {tau}")
     if not np.isfinite(tau_f) or tau_f <= 0:
         raise DesignError(f"tau_f must be > 0 [s] (the filter time constant), got {tau_f}")
-    w = np.atleast_1d(np.asarray(resonances, dtype=float)).ravel()
+    w = np.atleast_1d(numeric(resonances, "resonances", DesignError)).ravel()
     if not np.all(np.isfinite(w)):
         raise DesignError(f"resonances must be finite, got {w.tolist()}")
     if np.any(w <= 0):
@@ -430,7 +430,7 @@ def design_discrete_filter(
         ``a`` outside ``(0, 1)``, ``delay_steps < 1``, a repeated pole, a pole at 0
         or at ``z = 1``, more poles than ``order - 1``, or an ill-conditioned system.
     """
-    a = float(a)
+    a = float(numeric(a, "a", DesignError))
     if not np.isfinite(a) or not 0 < a < 1:
         raise DesignError(f"a must lie strictly between 0 and 1, got {a}")
     if int(delay_steps) != delay_steps or delay_steps < 1:
@@ -542,7 +542,9 @@ def poles_to_cancel(system: Any, Ts: float, margin: float = 0.0) -> np.ndarray:
         raise DesignError(f"Ts must be a positive sample time [s], got {Ts}")
     if not np.isfinite(margin) or margin < 0:
         raise DesignError(f"margin must be >= 0 [1/s], got {margin}")
-    lam = np.asarray(system.eig().values, dtype=complex)
+    from receptance.models.system import as_model
+
+    lam = np.asarray(as_model(system).eig().values, dtype=complex)
     tol = 1e-9 * np.maximum(1.0, np.abs(lam))
     sel = lam[lam.real >= -margin - tol]
     return np.exp(sel * Ts)

@@ -46,6 +46,11 @@ __all__ = [
 #: FRF kinds and the power of ``jw`` that turns a receptance into them.
 QUANTITIES: dict[str, int] = {"receptance": 0, "mobility": 1, "accelerance": 2}
 
+#: A value this many times its channel's median magnitude is refused as a spike: a
+#: resonance with damping ratio 1e-5 sampled exactly at its peak is about 1e5 times its
+#: surroundings, an overload or a unit error many orders more.
+SPIKE_FACTOR = 1e8
+
 #: Frequency units accepted for input and output, and their factor to rad/s.
 FREQ_UNITS: dict[str, float] = {"Hz": 2.0 * math.pi, "rad/s": 1.0}
 
@@ -164,6 +169,17 @@ class FRFData:
             )
         if zero.all():
             raise DataError("H is zero everywhere: no response was measured")
+        mag = np.abs(H)
+        med = np.median(mag, axis=0)
+        spike = mag > SPIKE_FACTOR * np.where(med > 0, med, np.inf)
+        if spike.any():
+            f, i, j = np.argwhere(spike)[0]
+            raise DataError(
+                f"H{i + 1}_{j + 1} at {omega[f]:.6g} rad/s is {mag[f, i, j] / med[i, j]:.3g} "
+                f"times the channel's median (more than {SPIKE_FACTOR:.0e}; "
+                f"{int(spike.sum())} such value(s)): an overload, a unit error or a corrupt "
+                "line, not a resonance; repair or remove that line"
+            )
         n, m = H.shape[1:]
         if B.shape != (n, m):
             raise DataError(f"B must have shape (n, m) = ({n}, {m}) to match H, got {B.shape}")
@@ -237,6 +253,48 @@ class FRFData:
         omega = f * FREQ_UNITS[unit]
         Bm = _input_matrix(vals.shape[1], vals.shape[2], input_dofs, B)
         return cls(omega, to_receptance(vals, omega, q), Bm, quantity=q, source=source)
+
+    @classmethod
+    def from_frd(
+        cls,
+        frd: Any,
+        *,
+        quantity: str = "receptance",
+        input_dofs: Sequence[int] | None = None,
+        B: Any = None,
+    ) -> FRFData:
+        """Measured data from a python-control ``FrequencyResponseData``.
+
+        Parameters
+        ----------
+        frd : control.FrequencyResponseData
+            Outputs are the DoFs ``1..n``, inputs the forces; ``omega`` in rad/s.
+        quantity : {"receptance", "mobility", "accelerance"}
+            What the responses are (displacement, velocity, acceleration per input).
+        input_dofs, B
+            As in :meth:`from_arrays` (a square ``frd`` needs neither).
+
+        Returns
+        -------
+        FRFData
+
+        Raises
+        ------
+        DataError
+            Not a ``FrequencyResponseData``, or what :meth:`from_arrays` refuses.
+        """
+        omega = getattr(frd, "omega", None)
+        resp = getattr(frd, "frdata", None)
+        if resp is None:
+            resp = getattr(frd, "fresp", None)
+        if omega is None or resp is None:
+            raise DataError(
+                f"expected a python-control FrequencyResponseData, got {type(frd).__name__}"
+            )
+        values = np.moveaxis(np.asarray(resp, dtype=complex), -1, 0)  # (N, outputs, inputs)
+        return cls.from_arrays(np.asarray(omega, dtype=float), values, freq_unit="rad/s",
+                               quantity=quantity, input_dofs=input_dofs, B=B,
+                               source=f"FrequencyResponseData {getattr(frd, 'name', '')}")
 
     # ----------------------------------------------------------- views
     @property
@@ -934,6 +992,9 @@ def synthetic_frf(
     -------
     FRFData
     """
+    if not isinstance(system, ReceptanceModel):
+        raise DataError(f"system must be a SecondOrderSystem or a modal model, got "
+                        f"{type(system).__name__}")
     if not (f_min > 0 and f_max > f_min and df > 0):
         raise DataError(f"need 0 < f_min < f_max and df > 0; got {f_min}, {f_max}, {df}")
     if not (np.isfinite(noise) and noise >= 0):

@@ -823,6 +823,9 @@ def identify(
     DataError
         No stable mode, fewer than ``n_modes``, or an unknown option.
     """
+    if not isinstance(data, FRFData):
+        raise DataError(f"data must be FRFData (read_frf(path) or synthetic_frf(...)), got "
+                        f"{type(data).__name__}")
     if residuals not in _RESIDUALS:
         raise DataError(f"residuals must be one of {sorted(_RESIDUALS)}, got {residuals!r}")
     _positive_int("n_modes", n_modes, 1)

@@ -230,6 +230,12 @@ def load_case(spec: str | Path, overrides: list[str] | tuple = ()) -> Case:
     CaseFileError
         No such built-in or file, or the case is not valid (the message names the key).
     """
+    if not isinstance(spec, (str, Path)):
+        raise CaseFileError(f"a case is a built-in name or a case-file path, got "
+                            f"{type(spec).__name__}")
+    if isinstance(overrides, str) or not all(isinstance(o, str) for o in overrides or ()):
+        raise CaseFileError("overrides must be a list of 'KEY=VALUE' strings, e.g. "
+                            "['plant.delay=2.5']")
     spec_str = str(spec)
     if spec_str in builtin_names():
         return parse_case(builtin_text(spec_str), spec_str, overrides)
@@ -250,3 +256,22 @@ def load_case(spec: str | Path, overrides: list[str] | tuple = ()) -> Case:
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseFileError(f"cannot read {spec_str}: {exc}") from None
     return parse_case(text, str(path), overrides)
+
+
+def require_case(case: Any, name: str = "case") -> Case:
+    """``case`` when it is a :class:`Case`, else a :class:`CaseFileError` saying what to pass.
+
+    Parameters
+    ----------
+    case : Any
+    name : str
+        The argument's name, for the message.
+
+    Returns
+    -------
+    Case
+    """
+    if isinstance(case, Case):
+        return case
+    raise CaseFileError(f"{name} must be a Case (load_case('case1') or load_case(path)), got "
+                        f"{type(case).__name__}")
