@@ -195,3 +195,43 @@ def test_case_file_keys_steer_the_identification(tmp_path):
         (tmp_path / "b.toml").write_text(t)
         with pytest.raises(CaseFileError, match=message):
             _ = load_case(tmp_path / "b.toml").measured_model
+
+
+def test_python_control_frd_is_measured_data():
+    import control
+
+    from receptance.models.frf.identify import FRFData
+
+    sys = structure([5.0, 12.0, 20.0], [0.01, 0.02, 0.02], 3, seed=4, inputs=(0, 2))
+    data = synthetic_frf(sys, 1.0, 30.0, 0.05, noise=0.01, seed=2)
+    frd = control.frd(np.moveaxis(data.H, 0, -1), data.omega)
+    back = FRFData.from_frd(frd, input_dofs=[1, 3])
+    np.testing.assert_allclose(back.omega, data.omega, rtol=1e-15)
+    np.testing.assert_array_equal(back.H, data.H)
+    np.testing.assert_array_equal(back.B, data.B)
+    # the same data designs the same gains, whichever way it came in
+    m1, m2 = identify(data).model, identify(back).model
+    lam = upper(sys)[0]
+    d1 = partial_assignment(m1, move=[m1.poles[0]], to=[2 * lam.real + 1j * lam.imag])
+    d2 = partial_assignment(m2, move=[m2.poles[0]], to=[2 * lam.real + 1j * lam.imag])
+    np.testing.assert_allclose(d1.G, d2.G, rtol=1e-12, atol=1e-12 * np.abs(d1.G).max())
+    # accelerance in an FRD (acceleration outputs) is converted like a file's
+    acc = FRFData.from_frd(control.frd(np.moveaxis(data.values("accelerance"), 0, -1),
+                                       data.omega), quantity="accelerance", input_dofs=[1, 3])
+    np.testing.assert_allclose(acc.H, data.H, rtol=1e-12)
+    with pytest.raises(DataError, match="FrequencyResponseData"):
+        FRFData.from_frd(np.ones(3))
+
+
+def test_a_spike_is_refused_not_fitted(plant):
+    from receptance.models.frf.identify import FRFData
+
+    data = synthetic_frf(plant, 2.0, 990.0, 1.0, noise=0.03, seed=1)
+    H = data.H.copy()
+    H[400, 2, 0] *= 1e12  # an overload (or a unit slip) on one line
+    with pytest.raises(DataError, match="H3_1 at .* times the channel's median"):
+        FRFData(data.omega, H, data.B)
+    # a resonance sampled right at its peak stays (zeta 1e-5: 8.4e4 times the median)
+    sharp = structure([100.0, 300.0], [1e-5, 1e-3], 2)
+    d = synthetic_frf(sharp, 1.0, 500.0, 1.0)
+    assert identify(d).model.poles.size == 2
