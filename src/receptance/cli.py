@@ -519,6 +519,8 @@ def frf(
             plt.close(fig)
             written.append(target)
     choices = fit.choices
+    for warning in choices.get("warnings", []):
+        typer.echo(f"warning: {warning}", err=True)
     if json_:
         poles = np.asarray(model.poles)
         _echo_json(

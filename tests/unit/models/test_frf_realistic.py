@@ -235,3 +235,19 @@ def test_a_spike_is_refused_not_fitted(plant):
     sharp = structure([100.0, 300.0], [1e-5, 1e-3], 2)
     d = synthetic_frf(sharp, 1.0, 500.0, 1.0)
     assert identify(d).model.poles.size == 2
+
+
+def test_real_poles_are_not_modelled_and_the_fit_says_so(tmp_path):
+    # modes at 10 and 40 Hz and an overdamped pair (zeta 1.5: real poles at -60, -411 1/s)
+    sys = structure([10.0, 25.0, 40.0], [0.01, 1.5, 0.01], 3, seed=2)
+    fit = identify(synthetic_frf(sys, 1.0, 60.0, 0.05, noise=0.01, seed=1))
+    osc = sys.poles[(sys.poles.imag > 0)]
+    assert fit.model.poles.size == 2 and np.all(match_poles(fit.model.poles, osc) < 1e-3)
+    assert fit.fit_error.max() > 0.1  # measured 22 %: the real poles are left out
+    assert any("real, overdamped poles" in w for w in fit.choices["warnings"])
+    from receptance.models.frf.identify import write_frf_csv
+
+    write_frf_csv(synthetic_frf(sys, 1.0, 60.0, 0.05, noise=0.01, seed=1),
+                  tmp_path / "over.csv")
+    res = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv")])
+    assert res.exit_code == 0 and "warning: the model leaves" in res.output

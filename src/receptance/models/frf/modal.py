@@ -75,6 +75,9 @@ def _fmt(z: complex) -> str:
     return f"{z.real:.6g}{z.imag:+.6g}j"
 
 
+#: A worst-channel fit error above this is reported in ``ModalFit.choices["warnings"]``.
+POOR_FIT = 0.1
+
 #: Weightings of the residue fit and the refinement (``identify(fit_weighting=)``).
 FIT_WEIGHTINGS = ("relative", "channel", "none")
 #: Equation-error weightings of pLSCF (``identify(weighting=)``).
@@ -659,7 +662,8 @@ class ModalFit:
     choices : dict
         What :func:`identify` chose and why: ``band_hz``, ``lines``, ``max_order``,
         ``weighting``, ``fit_weighting``, ``candidates``, ``rejected`` (pole,
-        significance, why), ``significance`` of the kept modes.
+        significance, why), ``significance`` of the kept modes, ``warnings`` (a fit
+        error above 10 % in some channel).
     """
 
     model: ModalModel
@@ -917,4 +921,14 @@ def identify(
     )
     Hfit = model.frf(data.omega)
     err = np.linalg.norm(Hfit - data.H, axis=0) / np.linalg.norm(data.H, axis=0)
+    choices["warnings"] = []
+    worst = float(np.max(err))
+    if worst > POOR_FIT:
+        choices["warnings"].append(
+            f"the model leaves {100 * worst:.3g} % of the data unexplained in its worst channel "
+            "(more than the noise of a usable measurement): the data hold dynamics the model "
+            "lacks (real, overdamped poles are not modelled; modes rejected as noise, or "
+            "outside the band, with no residual terms) or are very noisy; check the fit "
+            "figure before designing from it"
+        )
     return ModalFit(model=model, data=data, stabilisation=stab, fit_error=err, choices=choices)
