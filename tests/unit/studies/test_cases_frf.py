@@ -32,7 +32,7 @@ def test_design_from_measured_frf_places_poles_on_true_plant(tmp_path):
     # design_gains(case) designs from case.design_model, the measured model (what the
     # controller runs); design_case reports the same gains (one function decides).
     # Tolerances: docs/validation.md, twice the worst of the 1 %-noise study (0.14 %, 0.91 %);
-    # measured here 0.026 % and 0.19 %.
+    # measured here 0.029 % and 0.13 % (0.026 % and 0.19 % before issue 16).
     for design in (design_gains(case), design_case(case).design):
         cl = closed_loop_poles(true, design.F, design.G)
         target = -10 + 20j
