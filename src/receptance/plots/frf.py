@@ -124,8 +124,10 @@ def plot_stabilisation(
     -------
     matplotlib.figure.Figure
     """
+    kept = None
     if isinstance(diagram, ModalFit):
         data = data if data is not None else diagram.data
+        kept = np.asarray(diagram.model.poles)
         diagram = diagram.stabilisation
     scale = FREQ_UNITS[freq_unit]
     fig = Figure(figsize=(8, 5), layout="constrained")
@@ -139,10 +141,18 @@ def plot_stabilisation(
         st_y += [p] * int(st.sum())
     ax.plot(new_x, new_y, "x", ms=4, color="0.6", label="physical pole, not stable")
     ax.plot(st_x, st_y, "o", ms=4, mfc="none", color="C0", label="stable (frequency, damping)")
-    for k, lam in enumerate(diagram.modes):
+    chosen = diagram.modes if kept is None else kept
+    for k, lam in enumerate(chosen):
         ax.axvline(
             abs(lam) / scale, color="C3", lw=1, ls="--", label="chosen mode" if k == 0 else None
         )
+    if kept is not None:
+        # candidates of the diagram that identify rejected (they fit noise)
+        rejected = [c for c in diagram.modes
+                    if kept.size == 0 or np.min(np.abs(kept - c) / abs(c)) > 0.05]
+        for k, lam in enumerate(rejected):
+            ax.axvline(abs(lam) / scale, color="0.5", lw=0.8, ls=":",
+                       label="candidate rejected (noise)" if k == 0 else None)
     ax.set_xlabel(f"natural frequency [{freq_unit}]")
     ax.set_ylabel("pLSCF model order")
     ax.set_xlim(diagram.omega_band[0] / scale, diagram.omega_band[1] / scale)
