@@ -143,9 +143,10 @@ def _estimate(s: Src, st: dict[str, Any], W: int) -> None:
                     s(f"om{i}_{w} = w_")
                     s(f"fr_ = {fl.sel('vd_ > 0.0', '1.0', '0.0')}")
                     s(f"fl_ = {fl.sel('vd_ < 0.0', '1.0', '0.0')}")
-                    if st["sat"]:  # a clipped command says nothing of the dead zone
+                    if st["sat"]:  # a command clipped by an adapting limit: the limit's
                         s(f"cd_ = {fl.load(f'S[pch + np.uint64({i}), b_{w}]')}")
                         s(f"nc_ = {fl.sel('cd_ == 0.0', '1.0', '0.0')}")
+                        s(f"nc_ = {fl.sel(f'gs_{i} > 0.0', 'nc_', '1.0')}")
                         s("fr_ = fr_ * nc_")
                         s("fl_ = fl_ * nc_")
                     s(f"ar{i}_{w} = fr_")

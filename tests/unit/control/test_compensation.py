@@ -477,3 +477,35 @@ def test_no_op_compensation_blocks_leave_todays_loop_unchanged():
         assert cb.saturation is not None and cb.backlash is not None
         for k in ARRAYS:
             np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+
+
+def _case4_saturated(changes):
+    from receptance.simulation.simulate import TruePlant, simulate
+    from receptance.studies.build import build_controller
+    from receptance.studies.cases import load_case
+
+    case = load_case("case4", changes)
+    s = case.simulation
+    plant = TruePlant(case.system, case.delay, [0.5], [0.5], saturation=([1.0], [-1.0]))
+    ctl = build_controller(case)
+    r = simulate(plant, ctl, t_final=s.t_final, h=s.step, x0=s.x0, xdot0=s.xdot0,
+                 record_every=0.1)
+    return r, ctl.state()
+
+
+def test_saturation_on_the_unstable_test_case_iv():
+    """Test case IV (flutter, discrete FSP) behind a +-1 actuator: limits adapted from +-3
+    converge to +-1 and the break points to 0.5 when the break points start above the truth
+    (0.8), and the loop is stabilised; a fixed limit's clip still teaches the break points
+    (from the case's 0 they reach 0.5; the state has escaped by then: bounded input)."""
+    r, s = _case4_saturated(["compensation.saturation={upper=[3.0],lower=[-3.0],gain=[1.0]}",
+                             "compensation.initial_right=[0.8]",
+                             "compensation.initial_left=[0.8]"])
+    np.testing.assert_allclose([s["saturation.upper"][0, 0], s["saturation.lower"][0, 0]],
+                               [1.0, -1.0], atol=1e-4)  # (clipping ends as it settles)
+    np.testing.assert_allclose([s["estimator.right"][0, 0], s["estimator.left"][0, 0]],
+                               [0.5, 0.5], atol=1e-4)
+    assert _tail(r, 120) < 1e-6
+    _, s = _case4_saturated(["compensation.saturation={upper=[1.0],lower=[-1.0]}"])
+    np.testing.assert_allclose([s["estimator.right"][0, 0], s["estimator.left"][0, 0]],
+                               [0.5, 0.5], atol=1e-3)
