@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from receptance.control import frequency as fr
-from receptance.errors import CaseFileError
+from receptance.errors import CaseFileError, DesignError
 from receptance.studies.cases import Case
 from receptance.studies.design import design_filter, design_gains, realised_delay
 from receptance.studies.units import case_units
@@ -205,10 +205,13 @@ def case_frequency(
         else:
             kt = 0.0 if k == "delay-free" else tau
             L = fr.open_loop(system, d.F, d.G, w, delay=kt, Ts=Ts)
-            stable = fr.closed_loop_stable(system, d.F, d.G, delay=kt, Ts=Ts)
             basis = ("eigenvalues" if kt == 0 else
                      "rightmost root of the delay equation" if Ts is None else
                      "eigenvalues with the delay line")
+            try:
+                stable: bool | None = fr.closed_loop_stable(system, d.F, d.G, delay=kt, Ts=Ts)
+            except DesignError as exc:
+                stable, basis = None, f"not decided: {exc}"
         S, T = fr.sensitivities(L)
         ms = [fr.margins(fr.loop_at_a_time(L, i), closed_loop_stable=stable)
               for i in range(case.m)]
