@@ -308,3 +308,61 @@ def test_cli_identifies_from_time_records(tmp_path, plant):
     assert freq.size == 6 and np.all(np.abs(freq / FREQS - 1) < 1e-4)
     bad = CliRunner().invoke(app, ["frf", str(path), "--estimator", "H3"])
     assert bad.exit_code != 0 and "H1" in bad.output and "Traceback" not in bad.output
+
+
+def impacts(system, hits: int, seconds: float, *, seed: int = 0, over: int = 8):
+    """``hits`` records of one hammer hit each (1 ms half-sine at t = 5 ms), back to back.
+
+    Each record starts at rest (the analyst waits for the ringing to die between hits)
+    and is cut after ``seconds``, long before the lightest modes have decayed.
+    """
+    fs = over * FS
+    T = int(seconds * fs)
+    t = np.arange(T) / fs
+    u = np.where((t >= 0.005) & (t < 0.006), np.sin(np.pi * (t - 0.005) / 0.001), 0.0)
+    n = system.n
+    Minv = np.linalg.inv(system.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ system.K, -Minv @ system.C]])
+    lam, V = np.linalg.eig(A)
+    g = np.linalg.solve(V, np.vstack([np.zeros((n, 1)), Minv @ system.B]))[:, 0]
+    Cacc = A[n:, :] @ V
+    h = 1.0 / fs
+    y = np.zeros((T, n))
+    for k in np.flatnonzero(lam.imag > 0):
+        a = np.exp(lam[k] * h)
+        i0 = (a - 1) / lam[k]
+        i1 = (a - 1) / (lam[k] ** 2 * h) - 1 / lam[k]
+        q = signal.lfilter(g[k] * np.array([i1, i0 - i1]), [1.0, -a], u)
+        y += 2 * np.real(q[:, None] * Cacc[:, k][None, :])
+    y += u[:, None] * (Minv @ system.B)[:, 0][None, :]
+    f, x = u[::over], y[::over]
+    rng = np.random.default_rng(seed)
+    F = np.tile(f, hits)
+    X = np.tile(x, (hits, 1))
+    X = X + 0.002 * x.std(axis=0) * rng.standard_normal(X.shape)
+    return TimeRecords(FS, F, X, [1], "acceleration")
+
+
+def test_impact_test_with_an_exponential_window(plant):
+    rec = impacts(plant, 4, 1.0)
+    # a rectangular window on records cut before the ringing dies: leakage everywhere
+    est = estimate_frf(rec, window="boxcar", nperseg=4096, f_max=1000.0)
+    assert est.data.decay == 0.0
+    # an exponential window (tau = 0.25 s) makes each record decay inside it and adds
+    # 1/tau = 4 1/s to every pole's decay; identify takes it back off
+    ew = estimate_frf(rec, window="boxcar", nperseg=4096, f_max=1000.0, exponential=0.25)
+    assert ew.data.decay == pytest.approx(4.0)
+    fit = identify(ew.data.band(2.0, 998.0))
+    assert fit.choices["decay_correction"] == pytest.approx(4.0)
+    assert fit.model.poles.size == 6
+    freq = np.sort(np.abs(fit.model.poles)) / (2 * np.pi)
+    assert np.all(np.abs(freq / FREQS - 1) < 2e-3)  # measured 0.069 % worst (mode 1)
+    zeta = -fit.model.poles.real / np.abs(fit.model.poles)
+    zeta = zeta[np.argsort(np.abs(fit.model.poles))]
+    # the correction is exact, the estimate of a decay 4 1/s is not: modes 4-6 (true decay
+    # 1.2-5.3 1/s) within 0.4 %, the lightest (0.04 1/s, a hundredth of the window's)
+    # 4.7 times too high: the window's price
+    assert np.all(np.abs(zeta[3:] / ZETAS[3:] - 1) < 0.02)
+    assert np.all(zeta > 0)
+    with pytest.raises(DataError, match="boxcar"):
+        estimate_frf(rec, exponential=0.25)

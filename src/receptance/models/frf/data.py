@@ -129,6 +129,10 @@ class FRFData:
         ``H`` is always receptance.
     source : str
         Where the data came from (file name or ``"synthetic"``).
+    decay : float
+        Decay rate ``1/tau`` [1/s] an exponential window added to every mode when the
+        FRFs were estimated from time records (0: none); ``identify`` takes it off the
+        poles.
     """
 
     omega: np.ndarray
@@ -136,6 +140,7 @@ class FRFData:
     B: np.ndarray
     quantity: str = "receptance"
     source: str = ""
+    decay: float = 0.0
 
     def __post_init__(self) -> None:
         omega = np.asarray(self.omega, dtype=float)
@@ -185,6 +190,8 @@ class FRFData:
             raise DataError(f"B must have shape (n, m) = ({n}, {m}) to match H, got {B.shape}")
         if not np.all(np.isfinite(B)) or not np.all(np.any(B != 0, axis=0)):
             raise DataError("B must be finite and have no zero column (an input that acts nowhere)")
+        if not (np.isfinite(self.decay) and self.decay >= 0):
+            raise DataError(f"decay must be a finite rate >= 0 [1/s], got {self.decay!r}")
         for a in (omega, H, B):
             a.setflags(write=False)
         object.__setattr__(self, "omega", omega)
@@ -326,7 +333,8 @@ class FRFData:
                 f"the data span {self.omega[0] / scale:.6g}..{self.omega[-1] / scale:.6g} "
                 f"{freq_unit}"
             )
-        return FRFData(self.omega[keep], self.H[keep], self.B, self.quantity, self.source)
+        return FRFData(self.omega[keep], self.H[keep], self.B, self.quantity, self.source,
+                       self.decay)
 
     def input_dofs(self) -> list[int] | None:
         """1-based DoF of each input when ``B`` is made of unit columns, else ``None``."""

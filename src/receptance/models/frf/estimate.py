@@ -164,6 +164,7 @@ def estimate_frf(
     noverlap: int | None = None,
     window: str = "hann",
     f_max: float | None = None,
+    exponential: float | None = None,
 ) -> FRFEstimate:
     """H1 or H2 FRFs and coherence from force and response records (Welch averaging).
 
@@ -181,6 +182,13 @@ def estimate_frf(
     window : str
         Any :func:`scipy.signal.get_window` name: ``"hann"`` for random excitation,
         ``"boxcar"`` for transients inside each segment or periodic excitation.
+    exponential : float, optional
+        Impact tests: the time constant ``tau`` [s] of an exponential window
+        ``e^(-t/tau)`` on each response segment (from its start; the force keeps a
+        rectangular window, segments do not overlap, ``window`` must be ``"boxcar"``).
+        It makes a response that outlasts the segment decay inside it, at the price of
+        moving every pole by ``-1/tau``: the FRFs carry ``decay = 1/tau`` and
+        :func:`~receptance.models.frf.modal.identify` moves the poles back.
     f_max : float, optional
         Highest line kept [Hz] (default ``fs / 2.56``). Lines below and above the band
         the force excites (no energy: ``< 1e-14`` of the largest force spectrum) are
@@ -207,6 +215,20 @@ def estimate_frf(
     if isinstance(nperseg, bool) or int(nperseg) != nperseg or not 16 <= nperseg <= T:
         raise DataError(f"nperseg must be a whole number in 16..{T} (the record), got {nperseg!r}")
     nperseg = int(nperseg)
+    if exponential is not None:
+        tau = float(exponential)
+        if not (np.isfinite(tau) and tau > 0):
+            raise DataError(f"the exponential window's time constant must be > 0 s, got "
+                            f"{exponential!r}")
+        if window != "boxcar" or noverlap not in (None, 0):
+            raise DataError("with an exponential window, window must be 'boxcar' (the force's) "
+                            "and the segments must not overlap")
+        k = T // nperseg
+        w = np.exp(-np.arange(nperseg) / records.fs / tau)
+        X = (X[: k * nperseg].reshape(k, nperseg, -1) * w[None, :, None]).reshape(k * nperseg, -1)
+        F = F[: k * nperseg]
+        T = k * nperseg
+        noverlap = 0
     if noverlap is None:
         noverlap = 0 if window == "boxcar" else nperseg // 2
     if not 0 <= int(noverlap) < nperseg:
@@ -263,6 +285,9 @@ def estimate_frf(
         freq, H, freq_unit="Hz", quantity=_RESPONSE[records.response_kind],
         input_dofs=records.input_dofs, source=records.source,
     )
+    if exponential is not None:
+        data = FRFData(data.omega, data.H, data.B, data.quantity, data.source,
+                       decay=1.0 / float(exponential))
     return FRFEstimate(
         data=data, coherence=np.repeat(coh[:, :, None], m, axis=2), estimator=estimator,
         averages=averages, window=str(window),

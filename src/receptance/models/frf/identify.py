@@ -97,7 +97,7 @@ _CSV_SUFFIXES = (".csv", ".txt")
 _UFF_SUFFIXES = (".uff", ".unv", ".uf")
 
 
-_TIME_OPTIONS = ("estimator", "nperseg", "noverlap", "window", "f_max")
+_TIME_OPTIONS = ("estimator", "nperseg", "noverlap", "window", "f_max", "exponential")
 
 
 def read_frf(path: str | Path, **kwargs: Any) -> FRFData:

@@ -910,16 +910,20 @@ def identify(
         data.omega, data.H, poles, lower=lower, upper=upper, weighting=fit_weighting
     )
     choices["significance"] = [float(g) for g in sig]
-    model = ModalModel.from_residues(
-        poles,
-        A,
-        data.B,
-        symmetric=symmetric,
-        lower=LR,
-        upper=UR,
-        band=(float(data.omega[0]), float(data.omega[-1])),
-    )
-    Hfit = model.frf(data.omega)
+    def build(lam: np.ndarray) -> ModalModel:
+        return ModalModel.from_residues(
+            lam, A, data.B, symmetric=symmetric, lower=LR, upper=UR,
+            band=(float(data.omega[0]), float(data.omega[-1])),
+        )
+
+    # the fit error is that of the data as they are (windowed, if they were)
+    Hfit = build(poles).frf(data.omega)
+    if data.decay > 0:
+        # an exponential window e^(-t/tau) moved every pole by -1/tau and left the
+        # residues; the structure's poles are the identified ones moved back
+        poles = poles + data.decay
+        choices["decay_correction"] = float(data.decay)
+    model = build(poles)
     err = np.linalg.norm(Hfit - data.H, axis=0) / np.linalg.norm(data.H, axis=0)
     choices["warnings"] = []
     worst = float(np.max(err))
