@@ -484,6 +484,12 @@ def frf(
         str | None,
         typer.Option("--window", help="Time records only: hann (default), boxcar, ..."),
     ] = None,
+    exponential: Annotated[
+        float | None,
+        typer.Option("--exponential", help="Time records of impacts: time constant [s] of an "
+                     "exponential response window (with --window boxcar); the poles are "
+                     "corrected for it."),
+    ] = None,
     plot: Annotated[
         str | None,
         typer.Option("--plot", help="Folder for the fit and stabilisation figures (PNG)."),
@@ -496,7 +502,8 @@ def frf(
     f_band = _frf_band(band)
     Bm = _frf_matrix(B)
     kw: dict[str, Any] = {} if Bm is None else {"B": Bm}
-    for key, value in (("estimator", estimator), ("nperseg", nperseg), ("window", window)):
+    for key, value in (("estimator", estimator), ("nperseg", nperseg), ("window", window),
+                       ("exponential", exponential)):
         if value is not None:
             kw[key] = value
     data = _guard(lambda: read_frf(path, **kw))

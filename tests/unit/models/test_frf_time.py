@@ -366,3 +366,22 @@ def test_impact_test_with_an_exponential_window(plant):
     assert np.all(zeta > 0)
     with pytest.raises(DataError, match="boxcar"):
         estimate_frf(rec, exponential=0.25)
+
+
+def test_cli_exponential_window(tmp_path, plant):
+    import json
+
+    from typer.testing import CliRunner
+
+    from receptance.cli import app
+
+    rec = impacts(plant, 2, 1.0)
+    path = _write_csv(tmp_path / "hits.csv", rec, rec.force.shape[0])
+    args = ["frf", str(path), "--json", "--window", "boxcar", "--nperseg", "4096"]
+    res = CliRunner().invoke(app, [*args, "--exponential", "0.25", "--band", "2:998"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["choices"]["decay_correction"] == pytest.approx(4.0)
+    assert np.all(np.abs(np.sort(out["freq_hz"]) / FREQS - 1) < 2e-3)
+    bad = CliRunner().invoke(app, [*args[:3], "--exponential", "-1"])
+    assert bad.exit_code != 0 and "time constant" in bad.output
