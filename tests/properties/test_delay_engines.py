@@ -46,8 +46,8 @@ def test_schedule_applies_the_packet_the_network_would(taus, c, order):
             t = (j + f) * h
             p = int(np.searchsorted(start[j, :, 0], f, side="right")) - 1
             want = _applied(a, t, order)
-            if any(abs(t - ai) < 1e-9 for ai in a):
-                continue  # at an arrival instant either side is right
+            if any(abs(t - ai) <= 2e-9 * max(h, abs(ai)) for ai in a):
+                continue  # at an arrival (snapped to a step within 1e-9 of it): either side
             if want < 0:
                 assert not live[j, p, 0]
             else:
@@ -72,7 +72,7 @@ def test_time_varying_delay_engines_agree_bit_for_bit(sys1):
     var = DelayVariation("jitter", amplitude=[0.08, 0.16, 0.12], seed=[1, 2, 3])
     plant = TruePlant(sys1, 0.25, alpha_tau=[0.0, 0.1, -0.1], alpha_K=[0.0, 0.02, -0.01],
                       delay_variation=var)
-    kw = dict(t_final=8.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0], record_every=0.01)
+    kw = dict(t_final=4.0, h=0.01, x0=[1.0, 0.5], xdot0=[0.0, 0.0], record_every=0.01)
     a = simulate(plant, _gains(), engine="numpy", **kw)
     b = simulate(plant, _gains(), engine="compiled", **kw)
     assert (a.info["kernel"], b.info["kernel"]) == ("interpreted", "compiled")

@@ -326,8 +326,10 @@ def schedule(tau: np.ndarray, dt: float, h: float, c_steps: int, total: int,
     live : ndarray of bool (total + 1, P, B)
         A packet is applied (``False``: none arrived yet, the input is 0).
 
-    ``P``, the pieces per step, is the most any step needs rounded up to a power of two
-    (the loop is compiled once per ``P``; the extra pieces have zero length). A run
+    An arrival within ``1e-9`` (relative, in base steps) of a step boundary is on it, as
+    for a constant delay. ``P``, the pieces per step, is the most any step needs rounded up
+    to a power of two (the loop is compiled once per ``P``; the extra pieces have zero
+    length). A run
     computes the same rows chunk by chunk (:func:`plan`, :meth:`PacketPlan.rows`).
     """
     return plan(tau, dt, h, c_steps, total, order).rows(0, total + 1)
