@@ -653,6 +653,16 @@ def run_cases(
                             f"{type(case_specs).__name__}") from None
     cases = [as_case(c) for c in specs]
     out = Path(out_dir)
+    try:  # before any study runs: an unusable folder is bad input, not lost work
+        if out.exists() and not out.is_dir():
+            raise CaseFileError(f"the results folder {out} is a file; give a folder to --out")
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".receptance-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise CaseFileError(f"cannot write the results folder {out}: {exc.strerror or exc}; "
+                            "give a writable --out folder") from None
     out.mkdir(parents=True, exist_ok=True)
     taken: set[str] = set()
     plan = [(c, _folder(c.name, taken), studies_for(c)) for c in cases]

@@ -65,3 +65,30 @@ def test_figure_workers_setting(monkeypatch):
         pipeline.figure_workers()
     monkeypatch.delenv("RECEPTANCE_FIGURE_WORKERS")
     assert 1 <= pipeline.figure_workers() <= 4
+
+
+def _stamps(run):
+    return {p.name: p.stat().st_mtime_ns for p in run.figures}
+
+
+def test_a_figure_drawn_from_the_same_input_is_not_drawn_again(tmp_path, monkeypatch):
+    case, out = _case(tmp_path), tmp_path / "o"
+    first = pipeline.run_cases([case], out, quick=True, progress=False, workers=1)
+    drawn = _stamps(first)
+    again = pipeline.run_cases([case], out, quick=True, progress=False, workers=1)
+    assert _figures(again) == _figures(first) and _stamps(again) == drawn
+    # a file gone: that one drawn again, the others kept
+    gone = first.figures[0]
+    gone.unlink()
+    third = pipeline.run_cases([case], out, quick=True, progress=False, workers=1)
+    kept = _stamps(third)
+    assert {k for k, v in kept.items() if drawn[k] != v} == {gone.name} and gone.exists()
+    # other numbers (a longer horizon): every figure drawn again
+    longer = pipeline.run_cases([_case(tmp_path, t_final=6.0)], out, quick=True,
+                                progress=False, workers=1)
+    redrawn = _stamps(longer)
+    assert all(v != kept[k] for k, v in redrawn.items())
+    monkeypatch.setenv("RECEPTANCE_REDRAW", "1")  # asked to draw all
+    forced = pipeline.run_cases([_case(tmp_path, t_final=6.0)], out, quick=True,
+                                progress=False, workers=1)
+    assert all(v != redrawn[k] for k, v in _stamps(forced).items())
