@@ -66,7 +66,7 @@ def test_cli_row(row, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _setup(tmp_path)
     words = [materialise(w, tmp_path) for w in argv]
-    outcome = run_cli(words, limit=60.0)
+    outcome = run_cli(words, limit=120.0)  # a hang, not a loaded machine (2 cores, 8 users)
     problem = contract_violation(words, outcome, *(allow or [(0, 2)]))
     assert problem is None, problem
 

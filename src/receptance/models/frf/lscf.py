@@ -354,7 +354,8 @@ def stabilisation_diagram(
     if N < 2 * (max_order + 1):
         raise DataError(
             f"{N} frequency lines are too few for order {max_order}; measure a finer "
-            "resolution or lower max_order"
+            "resolution or lower the order (max_order; --max-order at the CLI, "
+            "plant.frf_max_order in a case)"
         )
     if not 0 < persistence <= 1:
         raise DataError(f"persistence must be in (0, 1], got {persistence}")

@@ -252,10 +252,19 @@ def load_case(spec: str | Path, overrides: list[str] | tuple = ()) -> Case:
             "nor a file"
         )
     try:
+        size = path.stat().st_size
+        if size > MAX_CASE_BYTES:  # parsing would take minutes before any error
+            raise CaseFileError(
+                f"{spec_str} is {size / 2**20:.3g} MiB; a case file is text of a few KB (at "
+                f"most {MAX_CASE_BYTES // 2**20} MiB): is it the right file?")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseFileError(f"cannot read {spec_str}: {exc}") from None
     return parse_case(text, str(path), overrides)
+
+
+#: The largest case file read [bytes]: a 300 x 300 matrix is about 1 MB of TOML.
+MAX_CASE_BYTES = 16 * 2**20
 
 
 def require_case(case: Any, name: str = "case") -> Case:

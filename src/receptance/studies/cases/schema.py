@@ -225,8 +225,11 @@ def convert(key: str, value: Any, kind: Any) -> Any:
 
     def fail(extra: str = "") -> CaseFileError:
         got = type(value).__name__
+        shown = repr(value)
+        if len(shown) > 120:  # a list of a million numbers: its start and its size
+            shown = f"{shown[:100]}... ({len(shown)} characters)"
         return CaseFileError(
-            f"key '{key}': expected {kind_name(kind)}, got {got} {value!r}{extra}"
+            f"key '{key}': expected {kind_name(kind)}, got {got} {shown}{extra}"
         )
 
     if isinstance(kind, tuple):
