@@ -2,6 +2,8 @@
 exact constant-delay theory and the small-gain bound; input-disturbance rejection and the
 estimates' bias."""
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -59,3 +61,34 @@ def test_a_step_disturbance_biases_the_uio_estimates_by_its_amplitude():
     assert np.all(b.right[1:, 0] < 0.5 * b.true_right[0])
     with pytest.raises(Exception, match="estimates no break points"):
         sdi.estimate_bias(sd.linear_case("case1"), [0.1])
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_the_exported_c_controller_closes_a_loop_with_a_varying_delay(tmp_path):
+    """The delay and the disturbance are the plant's: the exported controller, compiled and
+    called back by the loop through jitter (out of order) and an input step, gives the
+    compiled run's commands and states bit for bit."""
+    from receptance.control.export import CController, compile_c
+    from receptance.simulation.simulate import simulate
+    from receptance.studies.build import build_controller, build_plant, export_case
+    from receptance.studies.cases import load_case
+
+    from .test_export_closed_loop import CLoop
+
+    case = load_case("case1", ["plant.delay_variation.kind='jitter'",
+                               "plant.delay_variation.amplitude=0.3",
+                               "plant.delay_variation.seed=4",
+                               "simulation.input_disturbance.kind='step'",
+                               "simulation.input_disturbance.amplitude=[0.1]",
+                               "simulation.input_disturbance.time=20.0"])
+    ctl = build_controller(case)
+    paths = export_case(case, tmp_path, "c")
+    c = CController(paths[0], compile_c(paths[1]))
+    w = case.simulation.input_disturbance.disturbance().force(case.system.B)
+    kw = dict(t_final=40.0, h=0.01, x0=case.simulation.x0, xdot0=case.simulation.xdot0,
+              record_every=ctl.dt, input_disturbance=w)
+    py = simulate(build_plant(case), ctl, engine="compiled", **kw)
+    cc = simulate(build_plant(case), CLoop(c, ctl), **kw)
+    assert cc.info["kernel"] == "interpreted"
+    np.testing.assert_array_equal(cc.u_hat, py.u_hat)
+    np.testing.assert_array_equal(cc.x, py.x)
