@@ -10,6 +10,8 @@ memory, binary data, schedulers, the API, messages, case files, overrides, optio
 
 from __future__ import annotations
 
+from typing import Any
+
 # A fast loop: one second of Test case I (no sweep or simulation row takes long).
 SHORT = ["--set", "simulation.t_final=1"]
 
@@ -64,7 +66,7 @@ def _frf_csv(rows: int = 60, bad: str | None = None) -> bytes:
     return text.encode()
 
 
-def _files() -> dict[str, bytes]:
+def _files() -> dict[str, Any]:
     good_frf = _frf_csv()
     header = good_frf.splitlines()[0]
     first = good_frf.splitlines()[1]
@@ -80,8 +82,8 @@ def _files() -> dict[str, bytes]:
         "not_toml": b"[plant\nM = 1\n",
         "array_top": b"plant = [1, 2]\n",
         "deep": b"[" + b".".join([b"a"] * 200) + b"]\nx = 1\n",
-        "big": b"# padding\n" * 4_500_000 + _case(),  # 45 MB, valid at the end
-        "big_bad": b"[plant]\nM = [" + b"1.0, " * 4_000_000 + b"]\n",
+        "big": lambda: b"# padding\n" * 4_500_000 + _case(),  # 45 MB, valid at the end
+        "big_bad": lambda: b"[plant]\nM = [" + b"1.0, " * 4_000_000 + b"]\n",
         "huge_matrix": ("[plant]\nM = [" + ", ".join(["[" + ", ".join(["1.0"] * 300) + "]"]
                                                * 300) + "]\n").encode(),
         "m_tiny": _case(M="[[1e-300, 0.0], [0.0, 1e-300]]"),
@@ -144,14 +146,17 @@ FILE_SUFFIX = {"good": ".toml", "empty": ".toml", "binary": ".toml", "nul_toml":
                "case_frf_self": ".toml", "case_frf_dir": ".toml", "uff_binary": ".uff",
                "uff_text": ".unv", "file": ""}
 
-_CACHE: dict[str, bytes] = {}
+_CACHE: dict[str, Any] = {}
 
 
 def file_bytes(name: str) -> bytes | None:
     """The bytes of the file ``{name}`` (``None``: a folder)."""
     if not _CACHE:
         _CACHE.update(_files())
-    return _CACHE[name]
+    data = _CACHE[name]
+    if callable(data):  # the large files are made when a row asks for them
+        data = _CACHE[name] = data()
+    return data
 
 
 def _suffix(name: str) -> str:
