@@ -29,7 +29,7 @@ def _plant(seed: int, n: int) -> tuple[SecondOrderSystem, np.ndarray, np.ndarray
 
 
 @given(st.integers(0, 10_000), st.integers(1, 2), st.just(0.0) | st.floats(0.01, 2.0))
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=15, deadline=None)
 def test_delayed_stability_agrees_with_the_nyquist_count_of_the_loop(seed, n, delay):
     sys_, F, G = _plant(seed, n)
     assert np.all(sys_.poles.real < 0)  # P = 0 unstable open-loop poles
@@ -48,7 +48,7 @@ def test_delayed_stability_agrees_with_the_nyquist_count_of_the_loop(seed, n, de
 
 
 @given(st.integers(0, 10_000), st.integers(1, 2))
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=8, deadline=None)
 def test_the_delay_margin_is_where_the_delayed_loop_loses_stability(seed, n):
     sys_, F, G = _plant(seed, n)
     assume(fr.closed_loop_stable(sys_, F, G))

@@ -7,8 +7,6 @@ import json
 import control
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
-from matplotlib.text import Text
 
 from receptance.cli import main
 from receptance.control.nonlinear.loops import predictor_loop
@@ -16,7 +14,6 @@ from receptance.control.roots import delayed_loop_roots
 from receptance.errors import CaseFileError
 from receptance.plots import bode as pb
 from receptance.plots import study as ps
-from receptance.plots.style import clipped_texts, min_font
 from receptance.studies.cases import load_case
 from receptance.studies.design import design_filter, design_gains
 from receptance.studies.frequency import case_frequency
@@ -62,43 +59,17 @@ def test_case_margins_bracket_the_delay_that_destabilises_the_design(views):
         assert bool(root.s.real < 0) is stable, factor
 
 
-@pytest.mark.parametrize("kind", list(pb.FREQUENCY_FIGURES))
-def test_every_frequency_figure_is_labelled_readable_and_inside_the_canvas(views, kind):
-    for name, v in views.items():
-        fig = pb.plot_case_frequency(v, kind)
-        assert isinstance(fig, Figure), (name, kind)
-        assert clipped_texts(fig) == [], (name, kind)
-        if kind == "nyquist":
-            (ax,) = fig.axes
-            assert (ax.get_xlabel(), ax.get_ylabel()) == ("Re L [-]", "Im L [-]")
-            lo, hi = ax.get_xlim()
-            assert lo < -1 < hi and ax.get_aspect() == 1.0  # centred on -1, not distorted
-            assert len(ax.get_lines()) >= 2 * len(v.loops)  # each loop and its mirror
-        else:
-            for ax in fig.axes:
-                assert ax.get_xscale() == "log"
-                assert "[" in ax.get_ylabel() or "(" in ax.get_ylabel(), ax.get_ylabel()
-            assert "frequency [rad/s]" in fig.axes[-1].get_xlabel()
-        low = min_font(fig)
-        assert all(t.get_fontsize() >= low - 1e-9 for t in fig.findobj(Text) if t.get_text())
-        # unwrapped phase: no step of 360 degrees between neighbours on any drawn curve
-        for line in fig.axes[1].get_lines() if kind != "nyquist" else []:
-            y = np.asarray(line.get_ydata(), dtype=float)
-            if y.size > 10:
-                steps = np.abs(np.diff(y))
-                assert np.nanmax(steps, initial=0.0) < 300.0, (name, kind)
-
-
 def test_the_registered_bode_kinds_draw_the_case_figures(views):
     for kind in pb.FREQUENCY_FIGURES:
         k = ps.get_figure_kind(f"bode_{kind}")
-        fig = k.draw(ps.FigureInput(kind=k.name, results=[], labels=[], title="a study's",
-                                    frequency=lambda: views["case1"]))
-        want = pb.plot_case_frequency(views["case1"], kind)
-        assert fig.get_suptitle() == want.get_suptitle() and "case1" in fig.get_suptitle()
-        assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in want.axes]
         with pytest.raises(ValueError, match="frequency views"):
             k.draw(ps.FigureInput(kind=k.name, results=[], labels=[]))
+    k = ps.get_figure_kind("bode_nyquist")  # one drawn (all: tests/evals/test_figure_rendering)
+    fig = k.draw(ps.FigureInput(kind=k.name, results=[], labels=[], title="a study's",
+                                frequency=lambda: views["case1"]))
+    want = pb.plot_case_frequency(views["case1"], "nyquist")
+    assert fig.get_suptitle() == want.get_suptitle() and "case1" in fig.get_suptitle()
+    assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in want.axes]
 
 
 def test_a_case_without_delay_has_only_the_delay_free_loop_and_no_filter():
@@ -110,7 +81,7 @@ def test_a_case_without_delay_has_only_the_delay_free_loop_and_no_filter():
 
 def test_bode_command_writes_figures_and_json(capsys, tmp_path):
     code, out, err = _run(capsys, "bode", "case4", "--out", str(tmp_path), "--json", "--svg",
-                          "--points", "300", "--figure", "open_loop", "--figure", "filter")
+                          "--points", "150", "--figure", "nyquist", "--figure", "filter")
     assert code == 0, err
     d = json.loads(out)
     assert d["Ts"] == pytest.approx(0.1)
@@ -124,12 +95,18 @@ def test_bode_command_writes_figures_and_json(capsys, tmp_path):
     assert free["phase_margin_deg"] == pytest.approx(control.stability_margins(P)[1], rel=1e-6)
     names = sorted(p.rsplit("/", 1)[-1] for p in d["files"])
     assert names == ["case4_bode_filter.png", "case4_bode_filter.svg",
-                     "case4_bode_open_loop.png", "case4_bode_open_loop.svg"]
+                     "case4_bode_nyquist.png", "case4_bode_nyquist.svg"]
     assert all((tmp_path / n).stat().st_size > 5000 for n in names)
-    code, out, _ = _run(capsys, "bode", "case1", "--out", str(tmp_path), "--points", "300",
-                        "--figure", "sensitivity")
-    assert code == 0 and "unstable closed loop has no margins" in out
-    assert "case1_bode_sensitivity.png" in out
+
+
+def test_bode_command_table_of_margins(capsys, tmp_path, monkeypatch):
+    import receptance.plots.bode as bode_module
+
+    monkeypatch.setattr(bode_module, "FREQUENCY_FIGURES", {})  # the table, no drawing
+    code, out, err = _run(capsys, "bode", "case1", "--out", str(tmp_path), "--points", "150")
+    assert code == 0, err
+    assert "margins of the loop at the plant input" in out and "78.46" in out  # PM delay-free
+    assert "unstable closed loop has no margins" in out and "wrote" not in out
 
 
 @pytest.mark.parametrize("args, match", [

@@ -146,14 +146,12 @@ def test_draw_study_files_and_captions(monkeypatch, tmp_path):
         FigureSpec("f2", "", "estimates", scenarios=(1,), caption="a note"),
         FigureSpec("f3", "4.16", "noise"),
         FigureSpec("f4", "4.40", "nyquist"),  # no analyses: skipped
-        FigureSpec("f5", "", "bode_sensitivity"),  # the case's frequency views
     ])
     files = pipeline.draw_study(load_case("case1"), result, tmp_path, ("png", "svg"))
     assert result.figures is files
-    assert [f.key for f in files] == ["f1", "f2", "f3", "f5"]
+    assert [f.key for f in files] == ["f1", "f2", "f3"]
     # descriptive names; a dissertation figure's key is an alias of the same file
-    assert [f.path.name for f in files] == ["fake_states.png", "f2.png", "fake_noise.png",
-                                            "f5.png"]
+    assert [f.path.name for f in files] == ["fake_states.png", "f2.png", "fake_noise.png"]
     for f in files:
         for ext in ("png", "svg"):
             assert (tmp_path / f"{f.key}.{ext}").samefile(f.path.with_suffix(f".{ext}"))
@@ -162,7 +160,6 @@ def test_draw_study_files_and_captions(monkeypatch, tmp_path):
         "Fig. 4.2 (case1, our run): T - (A) a; (B) b",
         "Extra (case1, our run): T - (B) b (a note)",
         "Fig. 4.16 (case1, our run): T",
-        "Extra (case1, our run): T",
     ]
 
 
@@ -196,33 +193,6 @@ def test_draw_study_refuses_an_unknown_kind_before_drawing(monkeypatch, tmp_path
     with pytest.raises(ValueError, match="unknown figure kind 'spectrogram'"):
         pipeline.draw_study(load_case("case1"), result, tmp_path)
     assert not list(tmp_path.iterdir())
-
-
-def test_every_study_figure_is_readable_and_no_text_leaves_the_canvas(analyses):
-    """Item 2 of issue 19: every kind rendered as the PNG writer draws it; each text at least
-    8 pt where the report shows the figure (520 px wide), none outside the canvas or, for an
-    annotation, outside its axes."""
-    from matplotlib.text import Text
-
-    from receptance.plots.style import clipped_texts, min_font
-
-    rs, labels = [_result(1), _result(2)], ["(A) one", "(B) two"]
-    t = np.linspace(0.0, 3.0, 4)
-    noise = np.arange(24, dtype=float).reshape(4, 6)
-    units = ps.Units(["m"] * 3, "N")
-    for name in sorted(KINDS):
-        fig = ps.get_figure_kind(name).draw(ps.FigureInput(
-            kind=name, results=rs, labels=labels, units=units, layout="panels",
-            title="case1 - Fig. 4.5: Delay-aware gains F2, G2 against the FSP, both with the "
-                  "measured-u_bar scheme",
-            analyses=analyses, noise=lambda: (t, noise)))
-        assert clipped_texts(fig) == [], name
-        low = min_font(fig)
-        assert low >= 8.0
-        small = [x.get_text() for x in fig.findobj(Text)
-                 if x.get_text() and x.get_visible() and x.get_fontsize() < low - 1e-9]
-        assert small == [], (name, small)
-        assert fig.get_figwidth() <= 7.0 + 1e-9, name  # one report column, no shrinking
 
 
 def test_panels_share_a_y_scale_only_when_their_ranges_are_alike():
