@@ -319,7 +319,7 @@ def test_uff_written_by_pyuff_directly(tmp_path: Path):
     ("kw", "message"),
     [
         (dict(func_type=2), "function type"),
-        (dict(func_type=1), "at least one force"),
+        (dict(func_type=1), "holds time records"),
         (dict(abscissa_spec_data_type=17), "not frequency"),
         (dict(ordinate_spec_data_type=2), "not displacement"),
         (dict(orddenom_spec_data_type=8), "only force"),

@@ -724,12 +724,34 @@ def _pyuff() -> Any:
     return pyuff
 
 
+def read_uff_sets(path: str | Path) -> list[dict[str, Any]]:
+    """Every dataset of a UFF file, as pyuff reads them (needs ``pyuff``).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    list of dict
+    """
+    pyuff = _pyuff()
+    name = str(path)
+    if not Path(path).is_file():
+        raise DataError(f"UFF file {name} does not exist")
+    try:
+        sets = pyuff.UFF(str(path)).read_sets()
+    except Exception as exc:  # pyuff raises plain Exceptions on malformed files
+        raise DataError(f"{name}: pyuff cannot read this file ({exc})") from None
+    return [sets] if isinstance(sets, dict) else list(sets)
+
+
 def read_frf_uff(
     path: str | Path,
     *,
     quantity: str | None = None,
     B: Any = None,
-    time_options: dict[str, Any] | None = None,
+    sets: Sequence[dict[str, Any]] | None = None,
 ) -> FRFData:
     """Read FRFs from a Universal File Format file, datasets 58 (needs ``pyuff``).
 
@@ -753,9 +775,8 @@ def read_frf_uff(
         otherwise it must agree with the file.
     B : array_like, shape (n, m), optional
         Input matrix when the inputs are not point forces at measured DoFs.
-    time_options : dict, optional
-        When the file holds time records (function type 1), the keywords of
-        :func:`~receptance.models.frf.estimate.estimate_frf` (default H1, Hann).
+    sets : sequence of dict, optional
+        The datasets already read by pyuff (else read from ``path``).
 
     Returns
     -------
@@ -767,23 +788,15 @@ def read_frf_uff(
         ``pyuff`` missing, no FRF datasets, datasets of another function or data
         type, differing frequency lines, missing channels.
     """
-    pyuff = _pyuff()
     name = str(path)
-    if not Path(path).is_file():
-        raise DataError(f"UFF file {name} does not exist")
-    try:
-        sets = pyuff.UFF(str(path)).read_sets()
-    except Exception as exc:  # pyuff raises plain Exceptions on malformed files
-        raise DataError(f"{name}: pyuff cannot read this file ({exc})") from None
-    if isinstance(sets, dict):
-        sets = [sets]
+    if sets is None:
+        sets = read_uff_sets(path)
     frfs = [s for s in sets if int(s.get("type", -1)) == 58]
     if frfs and all(int(s.get("func_type", 0)) == 1 for s in frfs):
-        from receptance.models.frf.estimate import estimate_frf, read_time_uff
-
-        if B is not None:
-            raise DataError(f"{name}: time records name the forced DoFs; B is not used")
-        return estimate_frf(read_time_uff(path, frfs), **(time_options or {})).data
+        raise DataError(
+            f"{name} holds time records (function type 1), not FRFs: read it with read_frf "
+            "(which estimates the FRFs) or read_time_uff and estimate_frf"
+        )
     if not frfs:
         types = sorted({int(s.get("type", -1)) for s in sets})
         raise DataError(f"{name}: no dataset 58 (function at nodal DoF); found types {types}")

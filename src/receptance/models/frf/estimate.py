@@ -36,7 +36,7 @@ import numpy as np
 from scipy import signal
 
 from receptance.errors import DataError
-from receptance.models.frf.data import FRFData, decode_text
+from receptance.models.frf.data import FRFData, decode_text, read_uff_sets
 
 __all__ = ["ESTIMATORS", "FRFEstimate", "TimeRecords", "estimate_frf", "read_time_csv",
            "read_time_uff"]
@@ -413,14 +413,7 @@ def read_time_uff(path: str | Path, sets: Sequence[dict[str, Any]] | None = None
     """
     name = str(path)
     if sets is None:
-        from receptance.models.frf.data import _pyuff
-
-        pyuff = _pyuff()
-        try:
-            sets = pyuff.UFF(str(path)).read_sets()
-        except Exception as exc:  # pyuff raises plain Exceptions
-            raise DataError(f"{name}: pyuff cannot read this file ({exc})") from None
-        sets = [sets] if isinstance(sets, dict) else sets
+        sets = read_uff_sets(path)
     recs = [s for s in sets if int(s.get("type", -1)) == 58]
     if not recs or any(int(s.get("func_type", 0)) != _UFF_TIME for s in recs):
         raise DataError(f"{name}: time records are datasets 58 of function type 1")

@@ -43,6 +43,7 @@ from receptance.models.frf.data import (
     from_receptance,
     read_frf_csv,
     read_frf_uff,
+    read_uff_sets,
     synthetic_frf,
     to_receptance,
     write_frf_csv,
@@ -135,7 +136,16 @@ def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
                             f"{str(path)!r} holds FRFs")
         return read_frf_csv(path, **kwargs)
     if suffix in _UFF_SUFFIXES:
-        return read_frf_uff(path, **kwargs, **({"time_options": time_kw} if time_kw else {}))
+        sets = read_uff_sets(path)
+        sets58 = [s for s in sets if int(s.get("type", -1)) == 58]
+        if sets58 and all(int(s.get("func_type", 0)) == 1 for s in sets58):
+            if kwargs.get("B") is not None:
+                raise DataError(f"{path}: time records name the forced DoFs; B is not used")
+            return estimate_frf(read_time_uff(path, sets58), **time_kw).data
+        if time_kw:
+            raise DataError(f"{', '.join(time_kw)}: only for time records, and "
+                            f"{str(path)!r} holds FRFs")
+        return read_frf_uff(path, sets=sets, **kwargs)
     raise DataError(
         f"cannot tell the format of {str(path)!r} from its suffix; use "
         f"{', '.join(_CSV_SUFFIXES)} for CSV or {', '.join(_UFF_SUFFIXES)} for UFF 58"
