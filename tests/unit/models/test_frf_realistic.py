@@ -251,3 +251,29 @@ def test_real_poles_are_not_modelled_and_the_fit_says_so(tmp_path):
                   tmp_path / "over.csv")
     res = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv")])
     assert res.exit_code == 0 and "warning: the model leaves" in res.output
+
+
+# sdypy-EMA 0.31.0 on benchmarks/bench_frf.py's data (LSCF pol_order_high=60, band 3-997 Hz,
+# select_closest_poles at the 6 peak lines, LSFD), run 2026-12-18 with
+# `PYTHONPATH=<sdypy-EMA wheel> python benchmarks/bench_frf.py` (docs/frf.md)
+EMA_FREQ_ERROR = 4.1e-5
+EMA_DAMPING_ERROR = 0.3305
+
+
+def test_beside_sdypy_ema_on_the_benchmark_data():
+    import importlib.util
+
+    path = Path(__file__).parents[3] / "benchmarks" / "bench_frf.py"
+    spec = importlib.util.spec_from_file_location("bench_frf", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    f, A = bench.data()
+    from receptance.models.frf.identify import FRFData
+
+    fit = identify(FRFData.from_arrays(f, A, quantity="accelerance", B=bench.plant().B))
+    p = fit.model.poles
+    assert p.size == bench.IN_BAND  # sdypy-EMA needs the 6 peaks given; ours finds them
+    fe, ze = bench.errors(np.abs(p) / (2 * np.pi), -p.real / np.abs(p))
+    # measured: 3.9e-5 and 7.6 %: the same frequencies, damping 4 times closer
+    assert fe < 1.5 * EMA_FREQ_ERROR
+    assert ze < 0.5 * EMA_DAMPING_ERROR
