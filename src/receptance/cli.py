@@ -294,7 +294,8 @@ def bode(
         if fig is None:
             continue
         stem = folder / f"{loaded.name}_bode_{kind}"
-        paths = save_figure(fig, stem, formats=("png", "svg") if svg else ("png",), dpi=DPI)
+        paths = _writing(lambda f=fig, st=stem: save_figure(
+            f, st, formats=("png", "svg") if svg else ("png",), dpi=DPI), out, "the figures")
         written += [str(p) for p in paths]
     data = {**view.to_dict(), "files": written}
     if json_:

@@ -194,6 +194,7 @@ _OUT_COMMANDS = [
     ("export_json_out", ["export", "case4", "--format", "json", "--out"]),
     ("export_mat_out", ["export", "case4", "--format", "mat", "--out"]),
     ("run_out", ["run", "case1", "--quick", "--out"]),
+    ("bode_out", ["bode", "case1", "--points", "50", "--out"]),
 ]
 
 CLI_ROWS: list[tuple] = []
