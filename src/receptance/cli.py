@@ -557,7 +557,7 @@ def frf(
     for lam in np.asarray(model.poles):
         wn = abs(lam)
         typer.echo(
-            f"  {wn / (2 * np.pi):10.5f} Hz  zeta = {-lam.real / wn:.5f}  "
+            f"  {wn / (2 * np.pi):10.5f} Hz  zeta = {-lam.real / wn:.4g}  "
             f"lambda = {_fmt_c(lam)}"
         )
     if choices:
