@@ -92,3 +92,19 @@ def test_the_exported_c_controller_closes_a_loop_with_a_varying_delay(tmp_path):
     assert cc.info["kernel"] == "interpreted"
     np.testing.assert_array_equal(cc.u_hat, py.u_hat)
     np.testing.assert_array_equal(cc.x, py.x)
+
+
+def test_a_sweep_over_the_delay_keys_classifies_as_the_study(tmp_path):
+    """`receptance sweep`'s path (grid keys plant.delay_variation.amplitude x alpha_tau)
+    and delay_error_map classify every cell alike."""
+    from receptance.studies.sweep.run import run_sweep
+
+    a, A = [-0.1, 0.0, 0.1], [0.0, 0.6, 1.2]
+    case = sd.linear_case("case1").with_changes({
+        "plant.delay_variation": {"kind": "jitter", "seed": 2}, "simulation.t_final": 100.0})
+    res = run_sweep(case, [f"plant.delay_variation.amplitude={','.join(map(str, A))}",
+                           f"simulation.model_error.alpha_tau={','.join(map(str, a))}"],
+                    out=tmp_path / "s.csv", progress=False)
+    m = sd.delay_error_map("case1", a, A, seed=2, t_final=100.0)
+    np.testing.assert_array_equal(res.grid("stable", "all"), m.stable)
+    assert not m.stable.all() and m.stable.any()
