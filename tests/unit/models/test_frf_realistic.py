@@ -277,3 +277,17 @@ def test_beside_sdypy_ema_on_the_benchmark_data():
     # measured: 3.9e-5 and 7.6 %: the same frequencies, damping 4 times closer
     assert fe < 1.5 * EMA_FREQ_ERROR
     assert ze < 0.5 * EMA_DAMPING_ERROR
+
+
+def test_missing_lines_are_no_obstacle(plant):
+    # 100 lines dropped at random and a 40-line gap (a channel overload, edited out):
+    # the z-domain basis of pLSCF and the residue fit take any set of lines
+    from receptance.models.frf.identify import FRFData
+
+    d = synthetic_frf(plant, 1.0, 1000.0, 1.0, noise=0.03, seed=1)
+    keep = np.ones(d.omega.size, dtype=bool)
+    keep[np.random.default_rng(0).choice(d.omega.size, 100, replace=False)] = False
+    keep[300:340] = False
+    fit = identify(FRFData(d.omega[keep], d.H[keep], d.B))
+    assert fit.model.poles.size == 6
+    assert np.all(match_poles(fit.model.poles, upper(plant)) < 2e-4)  # measured 5.1e-5
