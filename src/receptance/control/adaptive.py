@@ -51,20 +51,22 @@ __all__ = [
 
 # ---------------------------------------------------------------------------- helpers
 def _uio_numpy(xi, xi_prev, vd, PinvT, PAdT, kr, kl, r, l_, omega, ar, al, project, sign,
-               used=None, gate=None):
+               used=None, gate=None, side=None):
     """One UIO observation; updates ``r``, ``l_``, ``omega``, ``ar``, ``al`` in place.
 
     ``used``: the estimates ``(r, l)`` of the instant of ``vd`` (tracking law);
     ``gate``: 1 where the instant of ``vd`` may adapt the break points (0: its command was
-    clipped by the saturation handling). The compiled twin of this step is the estimator
+    clipped by the saturation handling); ``side``: the values whose sign picks the side
+    adapted (default ``vd``; with a backlash inverse the ``w`` the dead-zone inverse acted
+    on). The compiled twin of this step is the estimator
     block of :func:`receptance.control.blocks.controller_call`.
     """
     w = xi @ PinvT
     w -= xi_prev @ PAdT
     w -= sign * vd
     omega[...] = w
-    np.greater(vd, 0.0, out=ar)
-    np.less(vd, 0.0, out=al)
+    np.greater(vd if side is None else side, 0.0, out=ar)
+    np.less(vd if side is None else side, 0.0, out=al)
     if gate is not None:
         ar &= gate > 0
         al &= gate > 0
@@ -452,12 +454,15 @@ class UIOEstimator:
         self._adapt_r = np.zeros((batch, self.m), dtype=bool)
         self._adapt_l = np.zeros((batch, self.m), dtype=bool)
 
-    def observe(self, xi: np.ndarray, gate: np.ndarray | None = None) -> bool:
+    def observe(self, xi: np.ndarray, gate: np.ndarray | None = None,
+                side: np.ndarray | None = None) -> bool:
         """Form ``omega[k-d-1]`` from ``xi[k]`` and adapt; call once per sample instant.
 
         ``gate`` (batch, m): 1 where the instant ``k-d-1`` may adapt the break points
         (the saturation handling passes 0 where it clipped that command). Returns whether
-        an observation was made (not at the first instant).
+        an observation was made (not at the first instant). ``side`` (batch, m): the
+        values whose sign picks the break point adapted at ``k-d-1`` (default ``v[k-d-1]``;
+        the backlash inverse passes the ``w`` the dead-zone inverse acted on).
         """
         made = self._have_prev
         if made:
@@ -467,7 +472,7 @@ class UIOEstimator:
             _uio_numpy(
                 np.ascontiguousarray(xi, dtype=float), self._xi_prev, vd, self._PinvT,
                 self._PAdT, self._kr, self._kl, self._r, self._l, self._omega, self._adapt_r,
-                self._adapt_l, self.project, self._sign, used, gate,
+                self._adapt_l, self.project, self._sign, used, gate, side,
             )
         self._xi_prev[...] = xi
         self._have_prev = True
@@ -564,6 +569,10 @@ class UIOEstimator:
     def omega(self) -> np.ndarray:
         """Last observed ``omega[k-d-1]``, shape (batch, m) (read-only)."""
         return _readonly(self._omega)
+
+    def delayed_command(self) -> np.ndarray:
+        """``v[k-d-1]``, the command the next :meth:`observe` is about (batch, m)."""
+        return self._vhist[self._pos]
 
     def applied(self) -> np.ndarray:
         """What the actuator applied at ``k-d-1``, ``v[k-d-1] + omega`` (batch, m).
@@ -987,6 +996,13 @@ class BacklashInverse(_Compensation):
         lf += self.step_gain * ((lu + omega - lf) * down)
         np.maximum(r, 0.0, out=r)
         np.maximum(lf, 0.0, out=lf)
+
+    def delayed_output(self, v_old: np.ndarray) -> np.ndarray:
+        """``w`` of the oldest instant in the ring (``k-d-1``) from its ``v``: the value the
+        dead-zone inverse acted on then."""
+        d = self.oldest()
+        ru, lu = self._used[0, self._pos], self._used[1, self._pos]
+        return v_old + np.where(d > 0, ru, 0.0) - np.where(d < 0, lu, 0.0)
 
     def push(self) -> None:
         """Store the direction of this instant and the widths its command used."""

@@ -141,8 +141,16 @@ def _estimate(s: Src, st: dict[str, Any], W: int) -> None:
                     s(f"w_ = ({ta}) - ({tb})")
                     s("w_ = w_ - sign * vd_")
                     s(f"om{i}_{w} = w_")
-                    s(f"fr_ = {fl.sel('vd_ > 0.0', '1.0', '0.0')}")
-                    s(f"fl_ = {fl.sel('vd_ < 0.0', '1.0', '0.0')}")
+                    sg_ = "vd_"
+                    if st["bl"]:  # the dead-zone inverse acted on w = v -+ c (k-d-1)
+                        s(f"dh_ = {fl.load(f'S[pdh + np.uint64({i}), b_{w}]')}")
+                        s(f"rb_ = {fl.load(f'S[pqr + np.uint64({i}), b_{w}]')}")
+                        s(f"lb_ = {fl.load(f'S[pql + np.uint64({i}), b_{w}]')}")
+                        s(f"wd_ = vd_ + ({fl.sel('dh_ > 0.0', 'rb_', '0.0')}) - "
+                          f"({fl.sel('dh_ < 0.0', 'lb_', '0.0')})")
+                        sg_ = "wd_"
+                    s(f"fr_ = {fl.sel(f'{sg_} > 0.0', '1.0', '0.0')}")
+                    s(f"fl_ = {fl.sel(f'{sg_} < 0.0', '1.0', '0.0')}")
                     if st["sat"]:  # a command clipped by an adapting limit: the limit's
                         s(f"cd_ = {fl.load(f'S[pch + np.uint64({i}), b_{w}]')}")
                         s(f"nc_ = {fl.sel('cd_ == 0.0', '1.0', '0.0')}")
@@ -201,15 +209,12 @@ def _adapt_compensation(s: Src, st: dict[str, Any], i: int, w: int) -> None:
         s(f"{u_} = {fl.sel(f'{u_} < 0.0', '0.0', u_)}")
         s(f"{l_} = {fl.sel(f'{l_} > 0.0', '0.0', l_)}")
     if st["bl"]:
-        r_, l_ = f"bcr{i}_{w}", f"bcl{i}_{w}"
-        s(f"dh_ = {fl.load(f'S[pdh + np.uint64({i}), b_{w}]')}")
+        r_, l_ = f"bcr{i}_{w}", f"bcl{i}_{w}"  # (dh_, rb_, lb_ loaded by _estimate)
         s(f"bu_ = {fl.sel('dh_ > 0.0', '1.0', '0.0')}")
         s(f"bd_ = {fl.sel('dh_ < 0.0', '1.0', '0.0')}")
         if st["sat"]:
             s("bu_ = bu_ * nc_")
             s("bd_ = bd_ * nc_")
-        s(f"rb_ = {fl.load(f'S[pqr + np.uint64({i}), b_{w}]')}")
-        s(f"lb_ = {fl.load(f'S[pql + np.uint64({i}), b_{w}]')}")
         s(f"{r_} = {r_} + gb_{i} * ((rb_ - w_ - {r_}) * bu_)")
         s(f"{l_} = {l_} + gb_{i} * ((lb_ + w_ - {l_}) * bd_)")
         s(f"{r_} = {fl.sel(f'{r_} < 0.0', '0.0', r_)}")

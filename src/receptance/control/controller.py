@@ -270,7 +270,8 @@ class Controller:
                 xi[:, :n] = x
                 xi[:, n:] = xdot
                 gate = sat.unclipped() if sat is not None else None
-                if est.observe(xi, gate):  # the compensation blocks learn from omega too
+                side = None if bl is None else bl.delayed_output(est.delayed_command())
+                if est.observe(xi, gate, side):  # the compensation blocks learn from omega too
                     if sat is not None:
                         sat.adapt(est.applied(), None if bl is None else (bl.right, bl.left))
                     if bl is not None:

@@ -420,6 +420,13 @@ def test_backlash_inverse_removes_the_backlash_limit_cycle():
     r1, _ = _case1_loop(KNOWN_DZ + ["compensation.backlash={right=[0.3]}"], bl=bl,
                         t_final=150.0)
     assert _tail(r0, 100) > 0.2 and _tail(r1, 100) < 1e-3
+    # the dead zone adapted behind the inverse: its side is the sign of the w it acted on
+    # (not of v), so its estimates stay unbiased and the loop settles
+    r2, c2 = _case1_loop(["compensation.backlash={right=[0.3]}"], bl=bl, t_final=150.0)
+    s = c2.state()
+    np.testing.assert_allclose([s["estimator.right"][0, 0], s["estimator.left"][0, 0]],
+                               [0.9, 0.75], atol=5e-4)
+    assert _tail(r2, 120) < 2e-3
 
 
 def test_backlash_widths_adapt_in_the_closed_loop_and_the_sums_are_identified():
