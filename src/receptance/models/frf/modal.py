@@ -788,7 +788,9 @@ def identify(
     ``min_significance`` are dropped (they fit noise); :func:`refine_poles` refines the
     rest, :func:`fit_residues` gives residues and residual terms, and
     :meth:`ModalModel.from_residues` the mode shapes. :attr:`ModalFit.choices` records
-    every choice.
+    every choice, and a warning when some channel's fit error exceeds 10 %. FRFs
+    estimated with an exponential window (``data.decay > 0``) give poles moved back by
+    ``+decay`` (the fit error stays that of the windowed data).
 
     Parameters
     ----------
