@@ -323,7 +323,8 @@ def _simulate_map(case: Case, variation: dict[str, Any], over: dict[str, np.ndar
 def delay_error_map(case: Case | str, alpha_tau: Any, amplitude: Any, *,
                     kind: str = "jitter", frequency: float = 0.0, seed: int = 1,
                     order: str = "newest", t_final: float | None = None,
-                    growth_tol: float = 1e-3, engine: str = "auto") -> DelayMap:
+                    growth_tol: float = 1e-3, engine: str = "auto",
+                    theory: bool = True) -> DelayMap:
     """Stability over (mean delay error ``alpha_tau`` x variation amplitude ``A`` [s]).
 
     Parameters
@@ -345,6 +346,9 @@ def delay_error_map(case: Case | str, alpha_tau: Any, amplitude: Any, *,
         Tail growth rate [1/s] above which a run is unstable.
     engine : str
         See :func:`receptance.simulation.simulate.simulate`.
+    theory : bool
+        Evaluate the exact and small-gain theories (``False``: the simulated map only,
+        ``exact`` and ``guaranteed`` None).
 
     Returns
     -------
@@ -361,12 +365,13 @@ def delay_error_map(case: Case | str, alpha_tau: Any, amplitude: Any, *,
             "plant.delay_variation.amplitude": Y.ravel()}
     var = {"kind": kind, "frequency": float(frequency), "seed": int(seed), "order": order}
     stable, g = _simulate_map(case, var, over, t_final, growth_tol, engine)
-    exact = constant_stable(case, x) if y[0] == 0.0 else None
-    guaranteed = np.array([guaranteed_amplitude(case, float(a)) for a in x])
+    exact = constant_stable(case, x) if theory and y[0] == 0.0 else None
+    guaranteed = (np.array([guaranteed_amplitude(case, float(a)) for a in x]) if theory
+                  else None)
     return DelayMap(case.name, "alpha_tau", "amplitude", x, y, stable.reshape(X.shape),
                     g.reshape(X.shape), exact, guaranteed, kind,
-                    {"delay": case.delay, "Ts": float(linear_loop(linear_case(case)).Ts),
-                     "order": order, "frequency": float(frequency), "seed": int(seed)})
+                    {"delay": case.delay, "order": order, "frequency": float(frequency),
+                     "seed": int(seed)})
 
 
 def amplitude_frequency_map(case: Case | str, amplitude: Any, frequency: Any, *,
