@@ -20,6 +20,7 @@ nav:
       - Saturation, backlash, chains: nonlinearities.md
       - Predictors: predictor.md
       - The closed loop: closed-loop.md
+      - Where a user waits: performance.md
       - Architecture: architecture.md
   - Validation:
       - Printed vs computed: validation.md
