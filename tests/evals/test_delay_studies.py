@@ -31,6 +31,18 @@ def test_no_simulated_instability_inside_the_small_gain_region_jitter():
     assert np.all(np.diff(m.guaranteed[2:]) < 0)  # and less as the mean error grows
 
 
+def test_case_iv_has_the_theory_and_the_simulation_agrees():
+    """Test case IV (unstable plant, discrete FSP, whose defective predictor matrix the
+    theory's resolvent takes by a linear solve): the exact constant-delay row equals the
+    simulated one cell for cell, and no simulated instability inside the small-gain region."""
+    a = np.linspace(-0.2, 0.2, 9)
+    m = sd.delay_error_map("case4", a, [0.0, 0.05, 0.1, 0.4], t_final=150.0)
+    assert m.exact_disagreement() == 0
+    assert m.exact.any() and not m.exact.all()
+    assert m.violations() == 0
+    assert m.guaranteed[4] > 0.05 and not m.stable.all()
+
+
 def test_no_simulated_instability_inside_the_small_gain_region_sine():
     m = sd.amplitude_frequency_map("case1", [0.2, 0.35, 1.0, 2.0], [0.01, 0.1, 1.0],
                                    order="fifo", t_final=150.0)

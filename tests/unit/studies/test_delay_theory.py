@@ -91,3 +91,49 @@ def test_two_inputs_are_refused():
     c = sd.linear_case("case2")
     with pytest.raises(DesignError, match="one input"):
         sd.variation_gain(sd.linear_loop(c))
+
+
+def test_the_resolvent_by_solve_equals_the_modal_one(short):
+    """Where the eigenvector basis is well conditioned, the linear-solve fallback of
+    ``theory._resolvent`` gives the modal form's ``(zI - A)^-1 B``; on Test case I's loop
+    (whose filter matrix the fallback now takes) the return difference and the count agree
+    with the modal path everywhere."""
+    from receptance.studies.sweep import theory as th
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(6, 6)) * 0.3
+    B = rng.normal(size=(6, 2))
+    z = 1.2 * np.exp(1j * np.linspace(0.0, 6.2, 40))
+    modal = th._modal(A, B)
+    assert modal[0] is not None
+    np.testing.assert_allclose(th._resolvent((None, A, B), z), th._resolvent(modal, z),
+                               rtol=1e-11, atol=1e-13)
+    loop = sd.linear_loop(short, 0.3)
+    zz = np.exp(1e-3 * loop.Ts) * np.exp(1j * np.linspace(0.01, 3.1, 64))
+    default = loop.return_difference(zz)
+    old = th._MODAL_COND
+    try:
+        th._MODAL_COND = np.inf  # the modal form for every matrix, as before the fallback
+        modal_only = loop.return_difference(zz)
+        n_modal = unstable_count(loop)
+    finally:
+        th._MODAL_COND = old
+    np.testing.assert_allclose(default, modal_only, rtol=1e-5)
+    assert unstable_count(loop) == n_modal
+
+
+def test_a_defective_matrix_takes_the_solve_and_is_exact():
+    """A Jordan block (the discrete FSP's delay chain is one at 0): the modal form is
+    refused and ``(zI - J)^-1`` has the closed form ``1 / (z - a)^(j - i + 1)`` above the
+    diagonal."""
+    from receptance.studies.sweep import theory as th
+
+    a, n = 0.4, 5
+    J = a * np.eye(n) + np.eye(n, k=1)
+    modal = th._modal(J, np.eye(n))
+    assert modal[0] is None
+    z = np.array([1.1, -0.7 + 0.5j, 2j])
+    R = th._resolvent(modal, z)
+    i, j = np.indices((n, n))
+    exact = np.where(j >= i, 1.0 / (z[:, None, None] - a) ** (j - i + 1), 0.0)
+    np.testing.assert_allclose(R, exact, rtol=1e-12, atol=1e-14)

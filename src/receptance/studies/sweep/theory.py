@@ -57,14 +57,28 @@ def _whole(value: float, step: float, what: str) -> int:
     return k
 
 
-def _modal(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+#: eigenvector condition number beyond which ``_modal`` falls back to a linear solve per ``z``
+#: (a defective state matrix, e.g. the discrete FSP's delay chain, gives ~1e50)
+_MODAL_COND = 1e8
+
+
+def _modal(A: np.ndarray, B: np.ndarray
+           ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """``(lam, V, V^-1 B)``, or ``(None, A, B)`` where ``A`` is (nearly) defective."""
     lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > _MODAL_COND:
+        return None, np.asarray(A), np.asarray(B)
     return lam, V, np.linalg.solve(V, B)
 
 
-def _resolvent(modal: tuple[np.ndarray, np.ndarray, np.ndarray], z: np.ndarray) -> np.ndarray:
+def _resolvent(modal: tuple[np.ndarray | None, np.ndarray, np.ndarray],
+               z: np.ndarray) -> np.ndarray:
     """``(z I - A)^-1 B`` for each ``z``: shape (Nz, N, p)."""
     lam, V, W = modal
+    if lam is None:  # defective: a linear solve per z (V is A, W is B)
+        n = V.shape[0]
+        M = z[:, None, None] * np.eye(n)[None] - V[None]
+        return np.linalg.solve(M, np.broadcast_to(W, (z.size, *W.shape)))
     return np.einsum("ij,zj,jk->zik", V, 1.0 / (z[:, None] - lam[None, :]), W, optimize=True)
 
 
