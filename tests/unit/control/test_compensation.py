@@ -516,3 +516,31 @@ def test_saturation_on_the_unstable_test_case_iv():
     _, s = _case4_saturated(["compensation.saturation={upper=[1.0],lower=[-1.0]}"])
     np.testing.assert_allclose([s["estimator.right"][0, 0], s["estimator.left"][0, 0]],
                                [0.5, 0.5], atol=1e-3)
+
+
+@pytest.mark.parametrize("change, match", [
+    ("compensation.saturation={upper=[1.0],lower=[0.5]}", "bracket zero"),
+    ("compensation.backlash={right=[-0.1]}", "width must be >= 0"),
+    ("compensation.forgetting=1.0", "0 < lambda < 1"),
+    ("compensation.saturation={upper=[1.0],lower=[-1.0],gain=[20.0]}", "lower the gain"),
+    ("compensation.backlash={right=[0.1],gain=[20.0]}", "lower the gain"),
+    ("compensation.saturation={upper=[1.0, 2.0],lower=[-1.0, -2.0]}", "one per input"),
+])
+def test_bad_compensation_keys_are_one_line_case_errors(change, match):
+    from receptance.errors import CaseFileError
+    from receptance.studies.cases import load_case
+
+    with pytest.raises(CaseFileError, match=match) as info:
+        load_case("case1", [change])
+    assert "\n" not in str(info.value)
+
+
+def test_adaptive_blocks_need_kind_uio_in_a_case():
+    from receptance.errors import CaseFileError
+    from receptance.studies.cases import load_case
+
+    with pytest.raises(CaseFileError, match="kind = 'uio'"):
+        load_case("case1", ["compensation.kind='reference15'",
+                            "compensation.backlash={right=[0.1],gain=[1.0]}"])
+    with pytest.raises(CaseFileError, match="tracking law"):
+        load_case("case1", ["compensation.kind='reference15'", "compensation.forgetting=0.9"])

@@ -1004,11 +1004,11 @@ def _check_compensation_blocks(c: CompensationSpec, m: int) -> None:
                 f"key 'compensation.{name}.gain': the {name} adapts from the UIO's omega "
                 f"(compensation.kind = 'uio'), got kind '{c.kind}'; give gain = [0] or none"
             )
-        if name == "saturation" and c.Ts is not None and block.adaptive:
+        if c.Ts is not None and block.adaptive:
             try:
                 block.bind(c.Ts, 1)
             except ReceptanceError as exc:
-                raise CaseFileError(f"key 'compensation.saturation.gain': {exc}") from None
+                raise CaseFileError(f"key 'compensation.{name}.gain': {exc}") from None
 
 
 def _check_delay_and_disturbance(case: Case, m: int) -> None:
