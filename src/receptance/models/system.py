@@ -577,12 +577,139 @@ class SecondOrderSystem:
         return P[..., : self.n, :], P[..., self.n :, :]
 
     def to_control(self) -> Any:
-        """python-control ``StateSpace`` of ``xi' = A xi + Bs u``, output ``xi = [x; x']``."""
+        """python-control ``StateSpace`` of ``xi' = A xi + Bs u``, output ``xi = [x; x']``.
+
+        Returns
+        -------
+        control.StateSpace
+            ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, ``B = [0; M^-1 B]``, ``C = I`` (2n
+            outputs: displacements then velocities), ``D = 0``;
+            :meth:`from_control` reads it back.
+        """
         import control
 
         A, Bs = self.first_order()
         N = A.shape[0]
         return control.ss(A, Bs, np.eye(N), np.zeros((N, self.m)))
+
+    @classmethod
+    def from_control(cls, sys: Any, M: Any = None, *, rtol: float = 1e-9) -> SecondOrderSystem:
+        """The second-order model of a python-control ``StateSpace`` or ``TransferFunction``.
+
+        The state is first brought to ``xi = [x; x']``: it already is when
+        ``A = [[0, I], [-M^-1 K, -M^-1 C]]``; otherwise the outputs say what it is,
+        either the ``n`` displacements (``T = [C; C A]``, ``D = 0``) or ``2n`` outputs
+        ``[x; x']`` (``T = C``). In those coordinates ``A`` must be of that form and the
+        input ``[0; M^-1 B]``; then ``K = -M (A_21)``, ``C = -M (A_22)``, ``B = M B_2``.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or control.TransferFunction
+            A continuous-time system with ``2n`` states. A transfer function must
+            have displacements as outputs; python-control realises a MIMO one only
+            with Slycot installed.
+        M : array_like, shape (n, n), optional
+            The mass matrix. A state-space model holds only ``M^-1 K``, ``M^-1 C``
+            and ``M^-1 B``, so ``M`` cannot be recovered from it. Default the
+            identity: the input-to-displacement map ``H(s) B``, the poles and every
+            designed gain are then those of the true system, but ``H(s)`` itself is
+            ``H_true(s) M``. Pass the true ``M`` to get ``H(s)`` too.
+        rtol : float
+            Tolerance, relative to the largest entry of ``A`` (or ``Bs``), for the
+            zero and identity blocks.
+
+        Returns
+        -------
+        SecondOrderSystem
+
+        Raises
+        ------
+        ModelError
+            Not a python-control system, discrete-time, an odd number of states, or
+            a realisation that is not of second-order form; what :class:`SecondOrderSystem`
+            refuses in the recovered matrices.
+
+        Examples
+        --------
+        >>> sys = SecondOrderSystem([[2.0]], [[0.4]], [[50.0]], [[1.0]])
+        >>> back = SecondOrderSystem.from_control(sys.to_control(), M=[[2.0]])
+        >>> bool(np.allclose(back.K, sys.K))
+        True
+        """
+        A, Bs, Cs, Ds = _control_matrices(sys)
+        N = A.shape[0]
+        if N == 0 or N % 2:
+            raise ModelError(
+                f"the system has {N} states; a second-order model of n DoFs has 2n states "
+                "xi = [x; x']: build it with SecondOrderSystem(M, C, K, B) instead")
+        n = N // 2
+        scale = max(1.0, float(np.max(np.abs(A))))
+        tol = rtol * scale
+        if np.allclose(A[:n, :n], 0, atol=tol) and np.allclose(A[:n, n:], np.eye(n), atol=tol):
+            T = np.eye(N)
+        elif Cs.shape[0] == n and not np.any(Ds):
+            T = np.vstack([Cs, Cs @ A])
+        elif Cs.shape[0] == N and not np.any(Ds):
+            T = Cs
+        else:
+            raise ModelError(
+                f"the realisation ({N} states, {Cs.shape[0]} outputs) is not of second-order "
+                "form: give A = [[0, I], [-M^-1 K, -M^-1 C]], B = [0; M^-1 B], or outputs that "
+                f"are the {n} displacements (D = 0) or [x; x'] ({N} outputs)")
+        if np.linalg.cond(T) > 1e10:
+            raise ModelError(
+                "the outputs do not determine the state [x; x'] (T = [C; C A] is singular): "
+                "the model is not of second-order form in these outputs; give the "
+                "displacements of all DoFs as outputs, or build SecondOrderSystem(M, C, K, B)")
+        A2 = T @ np.linalg.solve(T.T, A.T).T  # T A T^-1
+        B2 = T @ Bs
+        tol = rtol * max(1.0, float(np.max(np.abs(A2))))
+        if not (np.allclose(A2[:n, :n], 0, atol=tol)
+                and np.allclose(A2[:n, n:], np.eye(n), atol=tol)):
+            raise ModelError(
+                "A is not of second-order form [[0, I], [-M^-1 K, -M^-1 C]] in the state "
+                "[x; x']: the first n states' derivatives must be the last n states")
+        btol = rtol * max(1.0, float(np.max(np.abs(B2))))
+        if not np.allclose(B2[:n], 0, atol=btol):
+            raise ModelError(
+                "the input acts on the displacement states (B's first n rows are not zero): "
+                "a force input enters only the accelerations, B = [0; M^-1 B]")
+        Mm = np.eye(n) if M is None else as_matrix(M, "M", (n, n))
+        return cls(Mm, Mm @ -A2[n:, n:], Mm @ -A2[n:, :n], Mm @ B2[n:])
+
+
+def _control_matrices(sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``A, B, C, D`` of a continuous python-control system, or a :class:`ModelError`."""
+    import control
+
+    if isinstance(sys, control.TransferFunction):
+        try:
+            sys = control.ss(sys)
+        except Exception as exc:  # python-control raises its own classes (MIMO without Slycot)
+            raise ModelError(
+                f"cannot realise the transfer function as a state space ({exc}); give a "
+                "control.StateSpace of second-order form, or SecondOrderSystem(M, C, K, B)"
+            ) from None
+    if not isinstance(sys, control.StateSpace):
+        raise ModelError(
+            "expected a python-control StateSpace or TransferFunction, got "
+            f"{type(sys).__name__}")
+    if sys.dt not in (0, None):
+        raise ModelError(
+            f"the system is discrete-time (dt = {sys.dt}); give the continuous-time model "
+            "(a second-order model is continuous; see SecondOrderSystem.zoh for sampling)")
+    mats = []
+    for label, a in (("A", sys.A), ("B", sys.B), ("C", sys.C), ("D", sys.D)):
+        mats.append(as_matrix(np.asarray(a), f"the system's {label}"))
+    A, B, C, D = mats
+    return A, B, C, D
+
+
+def _is_control_system(value: Any) -> bool:
+    """True for a python-control LTI system (without importing python-control)."""
+    return any(c.__module__.split(".")[0] == "control" and c.__name__ in
+               ("StateSpace", "TransferFunction", "LTI")
+               for c in type(value).__mro__)
 
 
 def as_model(value: Any, name: str = "system", *, second_order: bool = False) -> Any:
@@ -610,6 +737,10 @@ def as_model(value: Any, name: str = "system", *, second_order: bool = False) ->
         return value
     if not second_order and isinstance(value, ReceptanceModel):
         return value
+    if _is_control_system(value):
+        raise ModelError(
+            f"{name} is a python-control {type(value).__name__}; convert it first with "
+            f"SecondOrderSystem.from_control({name}, M=...) (state [x; x'], second-order form)")
     want = "a SecondOrderSystem" if second_order else "a SecondOrderSystem or a modal model"
     raise ModelError(f"{name} must be {want} (e.g. SecondOrderSystem(M, C, K, B) or "
                      f"load_case(...).system), got {type(value).__name__}")
