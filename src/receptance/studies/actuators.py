@@ -171,16 +171,14 @@ def actuated_plant(case: Case, saturation: Any = None, backlash: Any = None,
     overrides : dict, optional
         Per-scenario values, as :func:`~receptance.studies.build.build_plant`.
     """
-    base = build_plant(case, overrides)
-    kw = case.plant.actuator_kwargs() if hasattr(case.plant, "actuator_kwargs") else {}
-    if saturation is not None:
-        kw["saturation"] = saturation
-    if backlash is not None:
-        kw["backlash"] = backlash
-    if schedule is not None:
-        kw["deadzone_schedule"] = schedule
+    base = build_plant(case, overrides)  # the case's own blocks: build_plant's
+    if saturation is None and backlash is None and schedule is None:
+        return base
+    kw = {"saturation": base.saturation if saturation is None else saturation,
+          "backlash": base.backlash if backlash is None else backlash,
+          "deadzone_schedule": base.schedule if schedule is None else schedule}
     right, left = (base.right, base.left) if base.has_dead_zone else (None, None)
-    if kw.get("deadzone_schedule") is not None:
+    if kw["deadzone_schedule"] is not None:
         right = left = None
     return TruePlant(base.system, base.delay, right, left, **base.alpha, **kw,
                      delay_variation=base.delay_variation)

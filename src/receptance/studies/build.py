@@ -56,6 +56,11 @@ BATCH_KEYS = (
     "plant.delay_variation.seed",
     "simulation.input_disturbance.frequency",
     "simulation.input_disturbance.amplitude",
+    "plant.saturation.upper",
+    "plant.saturation.lower",
+    "plant.backlash.right",
+    "plant.backlash.left",
+    "plant.backlash.initial",
 )
 
 
@@ -173,14 +178,22 @@ def build_controller(
 
 
 def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlant:
-    """The true plant: nominal model, model error, delay and true dead zone.
+    """The true plant: nominal model, model error, delay, true dead zone and actuator blocks.
 
     Parameters
     ----------
     case : Case
     overrides : dict, optional
-        Per-scenario values for ``plant.dead_zone.right``/``left`` ((batch, m)) and
-        ``simulation.model_error.alpha_*`` ((batch,)).
+        Per-scenario values for ``plant.dead_zone.right``/``left`` ((batch, m)),
+        ``simulation.model_error.alpha_*`` ((batch,)) and the actuator keys
+        ``plant.saturation.upper``/``lower``, ``plant.backlash.right``/``left``/``initial``
+        ((batch, m), or (batch,) / (batch, 1) for one value on every input).
+
+    Notes
+    -----
+    ``[plant.saturation]``, ``[plant.backlash]`` and ``[plant.dead_zone_schedule]`` (issue 14)
+    reach the plant here; a schedule replaces the constant break points (it starts from them:
+    one schedule per scenario where the dead zone's break points are overridden).
     """
     from receptance.studies.cases.loader import require_case
 
@@ -196,8 +209,43 @@ def build_plant(case: Case, overrides: dict[str, Any] | None = None) -> TruePlan
         "alpha_K": o.get("simulation.model_error.alpha_K", me.alpha_K),
         "alpha_tau": o.get("simulation.model_error.alpha_tau", me.alpha_tau),
     }
-    return TruePlant(case.system, case.delay, right, left, **alphas,
+    actuators = _actuators(case, o, right, left)
+    if "deadzone_schedule" in actuators:
+        right = left = None
+    return TruePlant(case.system, case.delay, right, left, **alphas, **actuators,
                      delay_variation=_delay_variation(case, o))
+
+
+def _actuators(case: Case, o: dict[str, Any], right: Any, left: Any) -> dict[str, Any]:
+    """``TruePlant``'s ``saturation``, ``backlash``, ``deadzone_schedule`` with the overrides."""
+    kw = case.plant.actuator_kwargs()
+    m = case.m
+
+    def per(key: str, value: Any) -> Any:
+        if key not in o:
+            return value
+        a = np.asarray(o[key], dtype=float)
+        if a.ndim == 1:  # one value per scenario, on every input
+            a = a[:, None]
+        return np.broadcast_to(a, (a.shape[0], m)) if a.ndim == 2 and a.shape[1] == 1 else a
+
+    sat = kw.get("saturation")
+    if sat is not None:
+        kw["saturation"] = (per("plant.saturation.upper", sat[0]),
+                            per("plant.saturation.lower", sat[1]))
+    bl = kw.get("backlash")
+    if bl is not None:
+        br = per("plant.backlash.right", bl[0])
+        # a backlash without its own left width takes the right one, per scenario too
+        bl_ = per("plant.backlash.left", br if case.plant.backlash.left is None else bl[1])
+        kw["backlash"] = (br, bl_, per("plant.backlash.initial", bl[2]))
+    spec = case.plant.dead_zone_schedule
+    if "deadzone_schedule" in kw and ("plant.dead_zone.right" in o or "plant.dead_zone.left" in o):
+        r, lf = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (right, left))
+        shape = (max(r.shape[0], lf.shape[0]), m)
+        r, lf = np.broadcast_to(r, shape), np.broadcast_to(lf, shape)
+        kw["deadzone_schedule"] = [spec.schedule(r[b], lf[b]) for b in range(r.shape[0])]
+    return kw
 
 
 def _delay_variation(case: Case, o: dict[str, Any]) -> Any:
@@ -234,7 +282,7 @@ def _overrides(case: Case, batch_overrides: dict[str, Any] | None) -> tuple[dict
                 f"batch override {key!r} is not supported; use one of {', '.join(BATCH_KEYS)}"
             )
         a = np.asarray(value, dtype=float)
-        vector_key = (key.endswith(("right", "left", "x0", "xdot0"))
+        vector_key = (key.endswith(("right", "left", "x0", "xdot0", "upper", "lower", ".initial"))
                       or key == "simulation.input_disturbance.amplitude")
         if vector_key and a.ndim == 1:
             a = a[:, None]

@@ -1,0 +1,77 @@
+"""Issue 14's case keys end to end: simulate/sweep/analyze see [plant.saturation], [plant.backlash]
+and [plant.dead_zone_schedule] the way the actuator study's plant does."""
+
+import json
+
+import numpy as np
+import pytest
+
+from receptance.cli import main
+from receptance.simulation.simulate import simulate
+from receptance.studies.actuators import actuated_plant
+from receptance.studies.build import build_controller, build_plant, simulate_case
+from receptance.studies.cases import load_case
+
+T_FINAL = "simulation.t_final=20"
+SAT = "\n[plant.saturation]\nupper = [0.5]\nlower = [-0.4]\n"
+
+
+def run_cli(capsys, *args):
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code or 0
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _case_file(tmp_path, capsys, extra=""):
+    code, text, _ = run_cli(capsys, "show", "case1")
+    assert code == 0
+    p = tmp_path / ("sat.toml" if extra else "plain.toml")
+    p.write_text(text + extra)
+    return p
+
+
+def test_simulate_sees_the_case_files_saturation(capsys, tmp_path):
+    plain, sat = _case_file(tmp_path, capsys), _case_file(tmp_path, capsys, SAT)
+    runs = []
+    for p in (plain, sat):
+        code, out, err = run_cli(capsys, "simulate", str(p), "--json", "--set", T_FINAL)
+        assert code == 0, err
+        runs.append(json.loads(out))
+    assert runs[0]["control_effort"] != pytest.approx(runs[1]["control_effort"], rel=1e-3)
+    # the same numbers as the actuator study's plant on the same loaded case
+    case = load_case(str(sat), [T_FINAL])
+    s = case.simulation
+    ref = simulate(actuated_plant(case), build_controller(case), t_final=20.0, h=s.step,
+                   x0=s.x0, xdot0=s.xdot0).metrics()
+    assert runs[1] == json.loads(json.dumps(ref, default=float))
+    # bounded: the actuator output stays inside the limits, and reaches them
+    r = simulate_case(case)
+    assert np.max(r.u_bar) <= 0.5 and np.min(r.u_bar) >= -0.4
+    assert np.max(r.u_bar) == pytest.approx(0.5) and np.min(r.u_bar) == pytest.approx(-0.4)
+
+
+def test_build_plant_takes_per_scenario_actuator_overrides():
+    case = load_case("case1", ["plant.saturation.upper=[1.0]", "plant.saturation.lower=[-1.2]",
+                               "plant.backlash.right=[0.1]"])
+    plant = build_plant(case, {"plant.saturation.upper": np.array([0.5, 2.0]),
+                               "plant.backlash.right": np.array([[0.2], [0.4]])})
+    assert plant.batch == 2
+    np.testing.assert_array_equal(plant.saturation[0], [[0.5], [2.0]])
+    np.testing.assert_array_equal(plant.saturation[1], [[-1.2]])
+    np.testing.assert_array_equal(plant.backlash[0], [[0.2], [0.4]])
+    np.testing.assert_array_equal(plant.backlash[1], [[0.2], [0.4]])  # left follows right
+    # a drifting dead zone starts from each scenario's overridden break points
+    drift = load_case("case1", ["plant.dead_zone_schedule.kind='step'",
+                                "plant.dead_zone_schedule.time=4.0",
+                                "plant.dead_zone_schedule.right_end=[0.5]"])
+    p = build_plant(drift, {"plant.dead_zone.right": np.array([[0.3], [0.6]])})
+    assert p.batch == 2 and len(p.schedule) == 2
+    r, lf = p.schedule_table(np.array([0.0, 5.0]), 2)
+    np.testing.assert_array_equal(r[0, 0], [0.3, 0.6])
+    np.testing.assert_array_equal(r[1, 0], [0.5, 0.5])
+    np.testing.assert_array_equal(lf[0, 0], [0.75, 0.75])
+    assert actuated_plant(drift).schedule[0].at(np.array([5.0]))[0][0, 0] == 0.5
