@@ -126,6 +126,29 @@ class FrequencyResponse:
             raise ModelError(f"channel ({i}, {j}) out of range: the response is {p} x {q}")
         return self.values[:, i, j]
 
+    def to_pandas(self) -> Any:
+        """One row per frequency, indexed by ``omega`` [rad/s].
+
+        Columns per channel ``ij`` (1-based): ``{name}{ij}`` (complex), ``|{name}{ij}|`` and
+        ``phase {name}{ij} [deg]`` (unwrapped). Needs pandas (the ``data`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        mag, ph = self.magnitude(), self.phase()
+        p, q = self.shape
+        cols: dict[str, Any] = {}
+        for i in range(p):
+            for j in range(q):
+                tag = f"{self.name}{i + 1}{j + 1}"
+                cols[tag] = self.values[:, i, j]
+                cols[f"|{tag}|"] = mag[:, i, j]
+                cols[f"phase {tag} [deg]"] = ph[:, i, j]
+        return pd.DataFrame(cols, index=pd.Index(self.omega, name="omega [rad/s]"))
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: omega, magnitude, unwrapped phase [deg] per channel."""
         mag, ph = self.magnitude(), self.phase()

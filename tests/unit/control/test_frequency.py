@@ -173,3 +173,17 @@ def test_loop_at_a_time_of_one_input_is_the_loop_and_bad_input_is_refused():
     grid = fr.frequency_grid(SYS1, delay=5.0)
     assert np.all(np.abs(grid - 1.0) > 1e-9)  # the undamped pole is left out
     assert np.max(np.diff(grid)) <= np.pi / 20 + 1e-12  # the delay's phase unwraps
+
+
+def test_a_response_as_a_table_and_json():
+    pd = pytest.importorskip("pandas")
+    L = fr.open_loop(SYS1, F1, G1, W[:50], delay=5.0)
+    df = L.to_pandas()
+    assert isinstance(df, pd.DataFrame) and df.index.name == "omega [rad/s]"
+    assert list(df.columns) == ["L11", "|L11|", "phase L11 [deg]"]
+    np.testing.assert_array_equal(df.index.to_numpy(), W[:50])
+    # the columns are the response: |L| e^{j phase} gives it back
+    back = df["|L11|"] * np.exp(1j * np.radians(df["phase L11 [deg]"]))
+    np.testing.assert_allclose(back.to_numpy(), L.values[:, 0, 0], rtol=1e-12)
+    d = L.to_dict()
+    assert d["channels"]["1,1"]["phase_deg"] == df["phase L11 [deg]"].tolist()
