@@ -98,6 +98,13 @@ def _draw_job(case: Case, result: StudyResult, out_dir: Path,
         return _why(exc)
 
 
+def _worker_start() -> None:
+    """A drawing worker leaves Ctrl-C to the run (which stops it): no traceback from it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _draw_pickled(job: bytes) -> list[FigureFile] | str:
     return _draw_job(*pickle.loads(job))
 
@@ -116,7 +123,8 @@ class _Drawing:
         if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
             try:
                 self.pool = ProcessPoolExecutor(workers,
-                                                mp_context=multiprocessing.get_context("fork"))
+                                                mp_context=multiprocessing.get_context("fork"),
+                                                initializer=_worker_start)
                 self.pool.submit(int).result()  # fork now, before any other thread starts
             except OSError:  # no processes to be had: draw here
                 self.close()
