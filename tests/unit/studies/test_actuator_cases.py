@@ -75,3 +75,22 @@ def test_build_plant_takes_per_scenario_actuator_overrides():
     np.testing.assert_array_equal(r[1, 0], [0.5, 0.5])
     np.testing.assert_array_equal(lf[0, 0], [0.75, 0.75])
     assert actuated_plant(drift).schedule[0].at(np.array([5.0]))[0][0, 0] == 0.5
+
+
+def test_a_sweep_over_saturation_and_backlash_runs_as_one_batch(tmp_path):
+    from receptance.studies.sweep.run import run_sweep
+
+    sets = [T_FINAL, "plant.saturation.upper=[1.0]", "plant.saturation.lower=[-0.4]",
+            "plant.backlash.right=[0.1]"]
+    case = load_case("case1", sets)
+    res = run_sweep(case, grid=["plant.saturation.upper=0.5,2.0", "plant.backlash.right=0,0.2"],
+                    out=tmp_path / "s.csv", progress=False)
+    assert len(res) == 4 and res.info["groups"] == 1 and res.info["batches"] == 1
+    errs = res.table["err_right_1"]
+    assert len(set(np.round(errs, 9))) == 4  # every key reached the plant
+    for i in range(4):
+        up, br = res.table["plant.saturation.upper"][i], res.table["plant.backlash.right"][i]
+        one = load_case("case1", [*sets, f"plant.saturation.upper=[{up}]",
+                                  f"plant.backlash.right=[{br}]"])
+        ref = simulate_case(one).metrics()["estimate_errors"]["right"][0]
+        assert errs[i] == pytest.approx(ref, rel=1e-12, abs=1e-12)
