@@ -1,7 +1,5 @@
 """SecondOrderSystem <-> python-control (issue 16, item 5)."""
 
-
-
 import control
 import numpy as np
 import pytest

@@ -27,6 +27,7 @@ from receptance.control.adaptive import BacklashInverse, SaturationHandling
 from receptance.errors import CaseFileError, ReceptanceError, SimulationError
 from receptance.simulation.delay import DelayVariation
 from receptance.simulation.disturbance import InputDisturbance
+from receptance.studies.cases.matfile import resolve_plant_matrices
 from receptance.studies.cases.schema import SCHEMA, children, plain, validate_raw
 
 if TYPE_CHECKING:
@@ -280,6 +281,9 @@ class PlantSpec:
         Highest pLSCF order (None: automatic).
     dead_zone : DeadZoneSpec or None
         The true dead zone, or None without ``[plant.dead_zone]``.
+    matrices : str or None
+        MATLAB file of the ``M, C, K, B`` not given (read when the case is loaded;
+        ``M = "model.mat:VAR"`` names one variable, see :mod:`.matfile`).
     delay_variation : DelayVariationSpec or None
     saturation, backlash, dead_zone_schedule : optional
         The true actuator beyond the dead zone (issue 14): ``[plant.saturation]``,
@@ -305,6 +309,7 @@ class PlantSpec:
     saturation: PlantSaturationSpec | None = None
     backlash: PlantBacklashSpec | None = None
     dead_zone_schedule: DeadZoneScheduleSpec | None = None
+    matrices: str | None = None
 
     def actuator_kwargs(self) -> dict[str, Any]:
         """The actuator keywords of :class:`~receptance.simulation.simulate.TruePlant`.
@@ -642,6 +647,7 @@ class Case:
             A key is unknown, of the wrong kind or shape, or keys do not fit together.
         """
         values = validate_raw(raw)
+        values["plant"] = resolve_plant_matrices(values["plant"] or {}, source)
         top = values[""]
         assert top is not None
         case = cls(

@@ -38,10 +38,12 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "description": ("str", _OPT, ""),
     },
     "plant": {
-        "M": ("matrix", _OPT, None),
-        "C": ("matrix", _OPT, None),
-        "K": ("matrix", _OPT, None),
-        "B": ("matrix", _OPT, None),
+        # a matrix, or "model.mat:VAR" (issue 16; studies/cases/matfile.py)
+        "M": ("mat_matrix", _OPT, None),
+        "C": ("mat_matrix", _OPT, None),
+        "K": ("mat_matrix", _OPT, None),
+        "B": ("mat_matrix", _OPT, None),
+        "matrices": ("str", _OPT, None),
         "delay": ("float", _OPT, 0.0),
         "units": ("str", _OPT, "SI"),
         "dof_units": ("str_list", _OPT, None),
@@ -193,6 +195,7 @@ def kind_name(kind: Any) -> str:
         "bool": "true or false",
         "vector": "a list of numbers",
         "matrix": "a matrix (list of rows of numbers)",
+        "mat_matrix": 'a matrix (list of rows of numbers) or "model.mat:VARIABLE"',
         "complex_list": 'a list of complex numbers as strings ("-1+1j") or numbers',
         "matrix_list": "a list of lists of numbers",
         "str_list": "a list of strings",
@@ -278,7 +281,11 @@ def convert(key: str, value: Any, kind: Any) -> Any:
         if not np.all(np.isfinite(arr)):
             raise fail(" (entries must be finite)")
         return _frozen(arr)
-    if kind in ("matrix", "matrix_list"):
+    if kind == "mat_matrix" and isinstance(value, str):
+        if ".mat" not in value.lower():
+            raise fail()
+        return value  # read from the file by matfile.resolve_plant_matrices
+    if kind in ("matrix", "matrix_list", "mat_matrix"):
         if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
             raise fail()
         if any(len(r) != len(value[0]) or not r for r in value):
