@@ -201,12 +201,22 @@ def analyze(
     case: CaseArg,
     json_: JsonOption = False,
     loop: Annotated[
-        str,
-        typer.Option(help="Loop to analyse: delay-free (eq. 2.39), delayed, sampled, predictor."),
-    ] = "delay-free",
+        str | None,
+        typer.Option(help="Loop to analyse: delay-free (eq. 2.39, the default), delayed, "
+                     "sampled, predictor; with --actuator also auto (its default) and "
+                     "continuous-predictor."),
+    ] = None,
     plot: Annotated[
         str | None, typer.Option("--plot", help="Save the Nyquist and N(A) figure (PNG).")
     ] = None,
+    actuator: Annotated[
+        bool, typer.Option("--actuator", help="The case's whole actuator chain (dead zone, "
+                           "[plant.saturation], [plant.backlash]; issue 14); --plot draws "
+                           "its describing function.")
+    ] = False,
+    input_: Annotated[
+        int, typer.Option("--input", help="With --actuator: the input whose chain (0-based).")
+    ] = 0,
     set_: SetOption = None,
 ) -> None:
     """Predict dead-zone limit cycles by harmonic balance (Nyquist of L against -1/N(A))."""
@@ -214,6 +224,10 @@ def analyze(
     from receptance.studies.cases import load_case
 
     loaded = _guard(lambda: load_case(case, set_ or []))
+    if actuator:
+        _analyze_actuator(case, loaded, loop or "auto", input_, plot, json_)
+        return
+    loop = loop or "delay-free"
     result = _guard(lambda: analyze_case(loaded, loop))
     if plot:
         from receptance.plots.deadzone import plot_limit_cycles
@@ -245,6 +259,47 @@ def analyze(
         con.print(table)
         if data.get("note"):
             con.print(data["note"])
+    if plot:
+        con.print(f"wrote {plot}")
+
+
+def _analyze_actuator(name: str, loaded: Any, loop: str, index: int, plot: str | None,
+                      json_: bool) -> None:
+    """``analyze --actuator``: the limit cycles of the case's actuator chain (issue 14)."""
+    from receptance.studies.actuators import analyze_actuator, case_chain
+
+    result = _guard(lambda: analyze_actuator(loaded, loop, index))
+    chain = case_chain(loaded, input_index=index)
+    if plot:
+        from receptance.plots.actuators import plot_describing_functions
+        from receptance.plots.style import DPI, finish
+
+        def draw() -> None:
+            fig = plot_describing_functions({f"input {index}": chain},
+                                            title=f"{name}: actuator chain")
+            finish(fig)
+            fig.savefig(plot, dpi=DPI, format="png")
+
+        _writing(draw, plot, "the --plot figure")
+    data = {"case": loaded.name, "input": index, "chain": {
+        k: getattr(chain, k) for k in ("dead_zone", "saturation", "backlash")}, **result.to_dict()}
+    if json_:
+        _echo_json(data)
+        return
+    con = Console()
+    blocks = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in data["chain"].items()
+                       if v is not None)
+    con.print(f"[bold]{name}[/bold]: {data['loop']} loop, input {index}: {blocks}")
+    if not data["limit_cycles"]:
+        con.print("no limit cycle predicted")
+    else:
+        table = Table(title="predicted limit cycles of v (harmonic balance of the chain)")
+        for col in ("omega [rad/s]", "amplitude", "bias", "N(A)", "stable"):
+            table.add_column(col)
+        for c in data["limit_cycles"]:
+            table.add_row(f"{c['omega']:.5g}", f"{c['amplitude']:.5g}", f"{c['bias']:.5g}",
+                          _fmt_c(complex(*c["N"])), "yes" if c["stable"] else "no")
+        con.print(table)
     if plot:
         con.print(f"wrote {plot}")
 

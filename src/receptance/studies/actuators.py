@@ -140,8 +140,11 @@ def analyze_actuator(case: Case, loop: str = "auto", input_index: int = 0) -> Ch
     Raises
     ------
     CaseFileError
-        The case has no actuator nonlinearity.
+        The case has no actuator nonlinearity, or ``input_index`` names no input.
     """
+    if not 0 <= input_index < case.m:
+        raise CaseFileError(f"input {input_index} does not exist: the case has {case.m} "
+                            f"input(s), give 0 to {case.m - 1}")
     chain = case_chain(case, input_index=input_index)
     if chain.dead_zone is None and chain.saturation is None and chain.backlash is None:
         raise CaseFileError("the case has no [plant.dead_zone], [plant.saturation] or "

@@ -94,3 +94,52 @@ def test_a_sweep_over_saturation_and_backlash_runs_as_one_batch(tmp_path):
                                   f"plant.backlash.right=[{br}]"])
         ref = simulate_case(one).metrics()["estimate_errors"]["right"][0]
         assert errs[i] == pytest.approx(ref, rel=1e-12, abs=1e-12)
+
+
+def test_analyze_actuator_prints_harmonic_balance_solutions_of_the_chain(capsys, tmp_path):
+    from receptance.studies.actuators import case_chain, case_loop
+
+    sets = ["--set", "plant.backlash.right=[0.3]", "--set", "plant.saturation.upper=[2.0]",
+            "--set", "plant.saturation.lower=[-1.5]"]
+    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", "--json", *sets)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["chain"] == {"dead_zone": [0.5, 0.5], "saturation": [2.0, -1.5],
+                             "backlash": [0.3, 0.3]}
+    case = load_case("case4", [s for s in sets if s != "--set"])
+    lp, chain = case_loop(case), case_chain(case)
+    assert data["loop"] == lp.name and data["limit_cycles"]
+    for c in data["limit_cycles"]:  # each line solves L(j omega) N(A, bias) = -1
+        N = complex(*c["N"])
+        assert N == pytest.approx(complex(chain.describing_function(c["amplitude"], c["bias"])),
+                                  abs=1e-9)
+        assert complex(lp(c["omega"])) * N == pytest.approx(-1.0, abs=1e-6)
+    png = tmp_path / "df.png"
+    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", *sets, "--plot", str(png))
+    assert code == 0, err
+    assert "predicted limit cycles" in out and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--input", "1"], "input 1 does not exist"),
+        (["--loop", "bogus"], "loop must be"),
+        (["--set", "plant.saturation.upper=[1.0]", "--set", "plant.saturation.lower=[0.5]"],
+         "bracket zero"),
+        (["--set", "plant.backlash.right=[-0.1]"], ">= 0"),
+    ],
+)
+def test_analyze_actuator_bad_input_is_one_line(capsys, args, words):
+    code, out, err = run_cli(capsys, "analyze", "case1", "--actuator", *args)
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+
+
+def test_analyze_actuator_without_a_nonlinearity(capsys, tmp_path):
+    code, text, _ = run_cli(capsys, "show", "case2")
+    start = text.index("[plant.dead_zone]")
+    end = text.index("\n[", start + 1) + 1
+    p = tmp_path / "linear.toml"
+    p.write_text(text[:start] + text[end:])
+    code, out, err = run_cli(capsys, "analyze", str(p), "--actuator")
+    assert code == 2 and "no actuator nonlinearity" in err
