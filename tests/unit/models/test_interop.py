@@ -29,6 +29,12 @@ def test_round_trip_recovers_case_matrices(name):
     for got, want in ((back.M, sys.M), (back.C, sys.C), (back.K, sys.K), (back.B, sys.B)):
         assert rel(got, want) <= 1e-12
     assert rel(back.receptance(S_POINTS), sys.receptance(S_POINTS)) <= 1e-12
+    lam = sys.poles[0]
+    target = 1.3 * lam - 0.2 * abs(lam)
+    d_true = partial_assignment(sys, [lam], [target])
+    d_back = partial_assignment(back, [lam], [target])
+    assert rel(d_back.F, d_true.F) <= 1e-12
+    assert rel(d_back.G, d_true.G) <= 1e-12
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -45,8 +51,8 @@ def test_identity_mass_keeps_input_map_poles_and_gains(name):
     target = 1.3 * lam - 0.2 * abs(lam)
     d_true = partial_assignment(sys, [lam], [target])
     d_back = partial_assignment(back, [lam], [target])
-    assert rel(d_back.F, d_true.F) <= 1e-9
-    assert rel(d_back.G, d_true.G) <= 1e-9
+    assert rel(d_back.F, d_true.F) <= 1e-12
+    assert rel(d_back.G, d_true.G) <= 1e-12
     cl = back.closed_loop(d_back.F, d_back.G)
     assert np.min(np.abs(cl.poles - target)) <= 1e-8 * abs(target)
 
@@ -77,6 +83,20 @@ def test_siso_transfer_function():
     assert back.C[0, 0] == pytest.approx(c, rel=1e-12)
     assert back.K[0, 0] == pytest.approx(k, rel=1e-12)
     assert back.B[0, 0] == pytest.approx(3.0, rel=1e-12)
+
+
+def test_mimo_transfer_function_realised_or_refused():
+    sys = toml_system("case2")  # 2 DoFs, 2 inputs
+    # H(s) B as a transfer-function matrix from the state space with displacement outputs
+    A, Bs = sys.first_order()
+    Cx = np.hstack([np.eye(2), np.zeros((2, 2))])
+    tf = control.ss2tf(control.ss(A, Bs, Cx, np.zeros((2, 2))))
+    try:
+        back = SecondOrderSystem.from_control(tf, M=sys.M)
+    except ModelError as exc:  # python-control realises a MIMO tf only with Slycot
+        assert "StateSpace" in str(exc)
+    else:
+        assert rel(back.receptance_input(S_POINTS), sys.receptance_input(S_POINTS)) <= 1e-8
 
 
 def test_full_assignment_same_gains():
