@@ -3,7 +3,8 @@
 A case file may give ``plant.M`` (and ``C``, ``K``, ``B``) as ``"model.mat:M"`` (the
 variable ``M`` of ``model.mat``; ``"model.mat"`` alone names the variable after the key),
 or ``plant.matrices = "model.mat"`` for every one of ``M, C, K, B`` that is not given.
-Relative paths are read from the case file's folder. Files are read with
+Relative paths are read from the case file's folder (the working folder for a built-in
+case). Files are read with
 :func:`scipy.io.loadmat` (MATLAB v4 to v7.2; a v7.3 file is HDF5: save with ``-v7``).
 """
 
