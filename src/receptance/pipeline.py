@@ -24,6 +24,7 @@ import numpy as np
 
 from receptance.errors import CaseFileError, ReceptanceError
 from receptance.jsonable import jsonable
+from receptance.plots import actuators as _actuators  # noqa: F401 - registers its kinds
 from receptance.plots import study as ps
 from receptance.report import (
     FigureRef,
@@ -218,7 +219,7 @@ def _figure_digest(case: Case, study: Any, spec: Any, inputs: Any,
     changes, the drawer's input (every array of every result) and the formats."""
     h = hashlib.blake2b(_code_digest(), digest_size=20)
     _feed(h, (case, study.changes, spec, formats))
-    _feed(h, dataclasses.replace(inputs, analyses={}, noise=None, frequency=None))
+    _feed(h, dataclasses.replace(inputs, analyses={}, noise=None, frequency=None, actuator=None))
     for name, a in sorted(inputs.analyses.items()):
         h.update(name.encode())
         h.update(json.dumps(jsonable(a.to_dict()), sort_keys=True).encode())
@@ -276,6 +277,17 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
             views.append(case_frequency(case))
         return views[0]
 
+    chains: list[Any] = []
+
+    def actuator() -> Any:  # the harmonic balance of the study's actuator chain (issue 14)
+        if not chains:
+            from receptance.studies.actuators import analyze_actuator, case_chain
+
+            c = derive_case(case, study.changes)
+            chains.append({"prediction": analyze_actuator(c), "chain": case_chain(c),
+                           "input": 0})
+        return chains[0]
+
     for spec, kind in zip(study.figures, kinds, strict=True):
         chosen = range(len(runs)) if spec.scenarios is None else spec.scenarios
         sel = [runs[k] for k in chosen]
@@ -290,7 +302,7 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
         inputs = ps.FigureInput(
             kind=spec.kind, results=results, labels=labels, title=title, units=units,
             layout=spec.layout, analyses=dict(analyses or {}), noise=noise,
-            frequency=frequency)
+            frequency=frequency, actuator=actuator)
         stem = figure_stem(study, spec)  # descriptive; the figure's number as an alias
         aliases = (spec.key,) if stem != spec.key else ()
         paths = [out_dir / f"{stem}.{fmt}" for fmt in formats]
@@ -582,7 +594,8 @@ def _report_sections(runs: list[CaseRun], root: Path) -> list[Any]:
                 paras.append(f"The dissertation: {st.claim}")
             paras += [f"Our run - {f}" for f in st.findings()]
             children.append(Section(
-                title=f"{st.name}: {st.title}", paragraphs=paras, tables=[_metrics_table(st)],
+                title=f"{st.name}: {st.title}", paragraphs=paras,
+                tables=[_metrics_table(st)] if st.scenarios else [],
                 figures=[FigureRef(f.path.relative_to(root).as_posix(), f.caption)
                          for f in st.figures],
                 anchor=f"{cr.folder}-{st.name}", group=st.name))
@@ -717,6 +730,20 @@ def run_cases(
                     pending.append((case_errors, results, st.name, res, drawn))
                 if bar is not None:
                     bar.advance(task)
+            if not quick:  # issue 15's delay maps and input disturbances (full runs only)
+                from receptance.plots.delay import robustness_study
+
+                try:
+                    rob = robustness_study(case, out / folder, formats)
+                except Exception as exc:  # noqa: BLE001 - reported; the other studies run
+                    msg = _failure(case.name, "delay_disturbance", exc)
+                    case_errors.append(msg)
+                    errors.append(msg)
+                else:
+                    if rob is not None:
+                        results[rob.name] = rob
+                        figures += [f.path.with_suffix(f".{fmt}") for f in rob.figures
+                                    for fmt in formats]
             if is_builtin(case) and "limit_cycle" in results:
                 rows = jsonable(compare_printed(case, results))
                 new = [f"{case.name}: summary: printed vs computed: {r['quantity']}: "

@@ -120,3 +120,33 @@ def test_a_sweep_over_the_delay_keys_classifies_as_the_study(tmp_path):
     m = sd.delay_error_map("case1", a, A, seed=2, t_final=100.0)
     np.testing.assert_array_equal(res.grid("stable", "all"), m.stable)
     assert not m.stable.all() and m.stable.any()
+
+
+def test_receptance_run_draws_the_delay_and_disturbance_studies_in_full_runs(tmp_path):
+    """A full run of a one-input case with a delay carries the maps, the rejection and the
+    bias figures with computed findings (the exact row agrees with the simulated one); a
+    quick run leaves them out; a two-input case gets none (the theory is for m = 1)."""
+    import json
+
+    from receptance.pipeline import run_cases
+    from receptance.plots.delay import robustness_study
+    from receptance.studies.cases import load_case
+    from tests.unit.studies.test_study_units import _user_case
+
+    path = _user_case(tmp_path, t_final=20.0)
+    full = run_cases([path], tmp_path / "full", progress=False, workers=1)
+    assert not full.errors
+    rob = full.cases[0].studies["delay_disturbance"]
+    keys = {f.key for f in rob.figures}
+    assert keys == {"delay_map", "disturbance_rejection", "disturbance_bias"}
+    assert all(f.path.stat().st_size > 10_000 for f in rob.figures)
+    assert "9 of 9 cells" in rob.findings()[0]
+    assert "0 cells" in rob.findings()[1]
+    html = full.report.read_text(encoding="utf-8")
+    assert "delay_disturbance" in html and "delay_map.png" in html
+    data = json.loads(full.summary.read_text(encoding="utf-8"))
+    (case,) = data["cases"].values()
+    assert case["studies"]["delay_disturbance"]["findings"] == rob.findings()
+    quick = run_cases([path], tmp_path / "quick", quick=True, progress=False, workers=1)
+    assert "delay_disturbance" not in quick.cases[0].studies
+    assert robustness_study(load_case("case2"), tmp_path / "c2") is None

@@ -7,6 +7,7 @@ pyplot), optionally saved as PNG.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,8 +18,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
 from receptance.plots.style import WIDTH, styled
+from receptance.studies.runner import FigureFile, StudyResult
 
-__all__ = ["plot_delay_map", "plot_estimate_bias", "plot_rejection"]
+__all__ = ["plot_delay_map", "plot_estimate_bias", "plot_rejection", "robustness_study", "MapStudy"]
 
 _AXES = {
     "alpha_tau": r"mean delay error $\alpha_\tau$ [-]",
@@ -170,3 +172,111 @@ def plot_estimate_bias(study: Any, *, path: str | Path | None = None) -> Figure:
     ax.legend()
     fig.tight_layout()
     return _save(fig, path)
+
+
+@dataclass
+class MapStudy(StudyResult):
+    """A study of maps, not scenarios (:func:`robustness_study`): computed findings."""
+
+    lines: list[str] = field(default_factory=list)
+
+    def findings(self) -> list[str]:
+        """The computed sentences."""
+        return list(self.lines)
+
+
+def _applies(case: Any) -> bool:
+    """One input, a delay and a predictor: the robustness theory's loop."""
+    return (case.system.m == 1 and case.delay > 0
+            and case.predictor.kind in ("continuous", "discrete"))
+
+
+def _slower_filter(case: Any) -> tuple[str, dict[str, Any]]:
+    p = case.predictor
+    if p.kind == "continuous":
+        return f"tau_f = {4 * float(p.tau_f):g} s (4x)", {"predictor.tau_f": 4 * float(p.tau_f)}
+    a = float(p.a) ** 0.25  # the filter's time constant 4x
+    return f"a = {a:.4g} (time constant 4x)", {"predictor.a": a}
+
+
+def robustness_study(case: Any, out_dir: str | Path,
+                     formats: tuple[str, ...] = ("png",)) -> Any:
+    """Issue 15's studies of ``case`` for the report, computed and drawn.
+
+    A stability map over the mean delay error x the jitter amplitude with both theories
+    (:func:`~receptance.studies.delay.delay_error_map`), the input-disturbance rejection
+    of the case's filter and of a 4x slower one
+    (:func:`~receptance.studies.disturbance.rejection_ratio`) and, with a dead zone and an
+    estimating compensation, the estimates' bias under a step input disturbance
+    (:func:`~receptance.studies.disturbance.estimate_bias`).
+
+    Parameters
+    ----------
+    case : Case
+    out_dir : str or Path
+        The case's figure folder.
+    formats : tuple of str
+        Figure formats (the first is the report's).
+
+    Returns
+    -------
+    StudyResult or None
+        Named ``"delay_disturbance"``, no scenarios, its findings computed; None where the
+        studies do not apply (several inputs, no delay, or no predictor).
+    """
+    import time
+
+    from receptance.studies import delay as sd
+    from receptance.studies import disturbance as sdi
+
+    if not _applies(case):
+        return None
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    Ts = float(sd.linear_loop(sd.linear_case(case)).Ts)
+    lines: list[str] = []
+    files: list[FigureFile] = []
+
+    def save(fig: Figure, key: str, caption: str) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        for fmt in formats:
+            fig.savefig(out / f"{key}.{fmt}")
+        files.append(FigureFile(out / f"{key}.{formats[0]}", "", caption, key))
+
+    alpha = np.round(np.linspace(-0.2, 0.2, 9), 10)
+    amp = Ts * np.array([0.0, 1.0, 2.0, 4.0, 8.0])
+    m = sd.delay_error_map(case, alpha, amp, t_final=150.0)
+    save(plot_delay_map(m), "delay_map",
+         "Stability over the mean delay error and the jitter amplitude (150 s runs, seed 1), "
+         "with the exact constant-delay theory and the small-gain guarantee.")
+    ok = alpha[m.exact] if m.exact is not None else alpha[m.stable[0]]
+    lines.append(f"constant delay error: stable for {ok.min():+g} <= alpha_tau <= "
+                 f"{ok.max():+g} on the grid; simulated row agrees with the exact theory in "
+                 f"{alpha.size - m.exact_disagreement()} of {alpha.size} cells")
+    g0 = float(m.guaranteed[alpha.size // 2])
+    lines.append(f"jitter: the small-gain bound guarantees A = {g0:.3g} s at alpha_tau = 0; "
+                 f"simulated instability inside the guaranteed region: {m.violations()} cells")
+    fn = float(np.min(np.abs(case.system.poles))) / (2 * np.pi)
+    label, slower = _slower_filter(case)
+    r = sdi.rejection_ratio(case, np.geomspace(fn / 4, 4 * fn, 6),
+                            {"as designed": {}, label: slower})
+    save(plot_rejection(r), "disturbance_rejection",
+         "Input-disturbance rejection (RMS |x| closed over open loop, sinusoidal force "
+         "through the actuator) for the case's filter and a 4x slower one.")
+    for d, row in zip(r.designs, r.ratio, strict=True):
+        lines.append(f"rejection ({d}): RMS ratio {np.min(row):.3g} to {np.max(row):.3g} "
+                     f"over {r.frequency[0]:.3g}-{r.frequency[-1]:.3g} Hz")
+    dz = case.plant.dead_zone
+    if dz is not None and case.compensation.kind in ("uio", "reference15"):
+        A = float(np.min(dz.right)) * np.array([0.0, 0.25, 0.5, 1.0])
+        b = sdi.estimate_bias(case, A)
+        save(plot_estimate_bias(b), "disturbance_bias",
+             "Final break-point estimates against a step input disturbance's amplitude.")
+        lines.append("estimates under a step input disturbance of "
+                     f"{A[-1]:.3g}: bias b_r {b.bias[0, -1, 0]:+.3g}, "
+                     f"b_l {b.bias[1, -1, 0]:+.3g} (none: {b.bias[0, 0, 0]:+.2g}, "
+                     f"{b.bias[1, 0, 0]:+.2g})")
+    return MapStudy(case.name, "delay_disturbance",
+                     "Robustness to the true delay, input-disturbance rejection (issue 15)",
+                     "", [], files, {}, 150.0, False, time.perf_counter() - t0, lines)
+
