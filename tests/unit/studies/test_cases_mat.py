@@ -86,6 +86,38 @@ def test_bad_mat_input_is_a_case_file_error(tmp_path, extra, plant, words):
         load_case(_case(tmp_path, "case4", plant))
 
 
+def test_sparse_and_integer_matrices_are_read(tmp_path):
+    import scipy.sparse
+
+    sys = load_case("case4").system
+    scipy.io.savemat(tmp_path / "model.mat", {
+        "M": scipy.sparse.csc_matrix(sys.M), "C": sys.C, "K": scipy.sparse.csc_matrix(sys.K),
+        "B": np.array([[1], [0], [0]], dtype=np.int32)})
+    case = load_case(_case(tmp_path, "case4", 'matrices = "model.mat"'))
+    for key in KEYS:
+        assert np.array_equal(getattr(case.system, key), getattr(sys, key))
+
+
+@pytest.mark.parametrize("value, words", [
+    ({"a": 1.0}, "it is a struct"),
+    (np.array([np.eye(3), "x"], dtype=object), "it is a cell array"),
+])
+def test_struct_and_cell_refused(tmp_path, value, words):
+    _save(tmp_path, "case4", Kx=value)
+    plant = ('M = "model.mat:Mass"\nC = "model.mat:Damping"\nK = "model.mat:Kx"\n'
+             'B = "model.mat:Input"')
+    with pytest.raises(CaseFileError, match=words):
+        load_case(_case(tmp_path, "case4", plant))
+
+
+def test_v73_file_says_how_to_save(tmp_path):
+    # the 128-byte header of a MATLAB 7.3 (HDF5) file: text, subsystem offset, version 0x0200
+    head = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, HDF5 schema 1.00 ."
+    (tmp_path / "model.mat").write_bytes(head.ljust(116) + bytes(8) + b"\x00\x02IM" + bytes(512))
+    with pytest.raises(CaseFileError, match="v7.3 .*'-v7'"):
+        load_case(_case(tmp_path, "case4", 'matrices = "model.mat"'))
+
+
 def test_not_a_mat_file(tmp_path):
     (tmp_path / "model.mat").write_bytes(b"\x00garbage bytes, not MATLAB")
     with pytest.raises(CaseFileError, match="not a readable MATLAB file"):

@@ -4,8 +4,8 @@ A case file may give ``plant.M`` (and ``C``, ``K``, ``B``) as ``"model.mat:M"`` 
 variable ``M`` of ``model.mat``; ``"model.mat"`` alone names the variable after the key),
 or ``plant.matrices = "model.mat"`` for every one of ``M, C, K, B`` that is not given.
 Relative paths are read from the case file's folder (the working folder for a built-in
-case). Files are read with
-:func:`scipy.io.loadmat` (MATLAB v4 to v7.2; a v7.3 file is HDF5: save with ``-v7``).
+case). Files are read with :func:`scipy.io.loadmat` (MATLAB v4 to v7.2; a v7.3 file is
+HDF5: save with ``-v7``); sparse matrices are made dense.
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
         a finite real numeric matrix.
     """
     import scipy.io
+    import scipy.sparse
 
     where = f"key 'plant.{key}'"
     if not path.is_file():
@@ -99,12 +100,12 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
             f"{where}: {path} has no variable '{var}' (it has: {listed}); "
             f"write \"{path.name}:NAME\" with one of them")
     value = content[var]
+    if scipy.sparse.issparse(value):  # finite-element matrices are often saved sparse
+        value = value.toarray()
     if not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
-        kind = "complex" if isinstance(value, np.ndarray) and value.dtype.kind == "c" else (
-            f"{value.dtype}" if isinstance(value, np.ndarray) else type(value).__name__)
         raise CaseFileError(
-            f"{where}: variable '{var}' of {path} is not a real numeric matrix (it is {kind}); "
-            "save a double matrix")
+            f"{where}: variable '{var}' of {path} is not a real numeric matrix (it is "
+            f"{_what(value)}); save a double matrix")
     value = np.asarray(value, dtype=float)
     if value.ndim != 2 or value.size == 0:
         raise CaseFileError(
@@ -114,6 +115,17 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
     value = value.copy()
     value.setflags(write=False)
     return value
+
+
+def _what(value: Any) -> str:
+    """What a MATLAB variable that is no real matrix is, in MATLAB's words."""
+    if not isinstance(value, np.ndarray):
+        return type(value).__name__
+    kind = value.dtype.kind
+    if value.dtype.names:
+        return "a struct"
+    return {"c": "complex", "O": "a cell array", "U": "text", "S": "text"}.get(
+        kind, str(value.dtype))
 
 
 def resolve_plant_matrices(plant: dict[str, Any], source: str) -> dict[str, Any]:
