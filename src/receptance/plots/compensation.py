@@ -1,0 +1,122 @@
+"""Figures of issue 14's compensation: handled against unhandled loops, tracking (floor 5).
+
+- :func:`plot_compensation` -- the runs of
+  :func:`receptance.studies.compensation.saturation_study` or
+  :func:`~receptance.studies.compensation.backlash_study` side by side: ``x_1``, ``v`` and
+  ``u_bar`` over time, and the break-point estimates against the truth (the final adapted
+  limits or widths in the legend);
+- :func:`plot_tracking_map` -- RMS error of the break-point estimate and its lag against
+  the drift frequency, one line per law, from
+  :func:`~receptance.studies.compensation.tracking_map`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from receptance.plots.style import styled
+
+__all__ = ["plot_compensation", "plot_tracking_map"]
+
+
+def _final_note(kind: str, final: dict[str, float]) -> str:
+    if kind == "saturation" and "upper" in final and abs(final["upper"]) < 1e300:
+        return f"limits {final['upper']:.4f}, {final['lower']:.4f}"
+    if kind == "backlash" and "width_right" in final:
+        return f"widths {final['width_right']:.4f}, {final['width_left']:.4f}"
+    return "no saturation handling"
+
+
+@styled
+def plot_compensation(study: Any, *, title: str = "", unit: str = "N",
+                      x_unit: str = "m") -> Figure:
+    """Handled against unhandled runs of one actuator block, one row per run.
+
+    Parameters
+    ----------
+    study : CompensationStudy
+        From :func:`~receptance.studies.compensation.saturation_study` or
+        :func:`~receptance.studies.compensation.backlash_study`.
+    title : str, optional
+    unit, x_unit : str, optional
+        Units of the control signals and of ``x_1`` (axis labels).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    runs = list(study.runs)
+    k = max(1, len(runs))
+    fig = Figure(figsize=(12.0, 2.7 * k + 1.0), layout="constrained")
+    axes = fig.subplots(k, 3, squeeze=False, sharex=True)
+    truth = study.truth
+    for j, run in enumerate(runs):
+        ax_x, ax_u, ax_b = axes[j]
+        ax_x.plot(run.t, run.x1, lw=0.8)
+        ax_x.set_title(run.label, fontsize=9, loc="left")
+        ax_x.text(0.98, 0.95, f"tail |x1| {run.tail:.2g} {x_unit}", transform=ax_x.transAxes,
+                  ha="right", va="top", fontsize=8)
+        ax_x.set_ylabel(f"x1 [{x_unit}]")
+        ax_u.plot(run.t, run.v, lw=0.8, label="v")
+        ax_u.plot(run.t, run.u_bar, lw=0.8, alpha=0.7, label="u_bar (to the actuator)")
+        if study.kind == "saturation":
+            for lim in (truth["upper"], truth["lower"]):
+                ax_u.axhline(lim, color="k", ls=":", lw=0.8)
+        ax_u.set_ylabel(f"command [{unit}]")
+        ax_b.plot(run.t, run.right, lw=1.0, label="b_r estimate")
+        ax_b.plot(run.t, run.left, lw=1.0, label="b_l estimate")
+        ax_b.axhline(truth["right"], color="C0", ls="--", lw=0.8, label="b_r true")
+        ax_b.axhline(truth["left"], color="C1", ls="--", lw=0.8, label="b_l true")
+        ax_b.set_ylabel(f"break point [{unit}]")
+        ax_b.set_title(_final_note(study.kind, run.final), fontsize=9)
+        if j == 0:  # one legend for every row, under the panels
+            handles = ax_u.get_lines()[:2] + ax_b.get_lines()[:4]
+            fig.legend(handles, [h.get_label() for h in handles], loc="outside lower center",
+                       ncol=6, fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title or f"{study.case}: {study.kind}, compensated against not")
+    return fig
+
+
+@styled
+def plot_tracking_map(tmap: Any, *, title: str = "", unit: str = "N") -> Figure:
+    """RMS error and lag of the right break-point estimate against the drift frequency.
+
+    Parameters
+    ----------
+    tmap : TrackingMap
+        From :func:`~receptance.studies.compensation.tracking_map`.
+    title : str, optional
+    unit : str, optional
+        Unit of the break points.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
+    ax_e, ax_l = fig.subplots(1, 2)
+    f = np.asarray(tmap.frequencies)
+    for i, law in enumerate(tmap.laws):
+        ax_e.plot(f, tmap.rms[i], "o-", label=law)
+        ax_l.plot(f, tmap.lag[i], "o-", label=law)
+    for ax in (ax_e, ax_l):
+        ax.set_xscale("log")
+        ax.set_xticks(f, [f"{x:g}" for x in f])
+        ax.minorticks_off()
+    ax_e.axhline(tmap.amplitude, color="k", ls=":", lw=0.8, label="drift amplitude")
+    ax_e.set_xlabel("drift frequency [Hz]")
+    ax_e.set_ylabel(f"RMS error of b_r estimate [{unit}]")
+    ax_e.set_title(f"after t = {tmap.t_from:g} s", fontsize=9)
+    ax_e.legend(fontsize=7)
+    ax_l.set_xlabel("drift frequency [Hz]")
+    ax_l.set_ylabel("lag of the estimate [s]")
+    ax_l.set_title("lag of the first harmonic\n(missing: below a tenth of the drift)",
+                   fontsize=9)
+    ax_l.legend(fontsize=7)
+    fig.suptitle(title or f"{tmap.case}: tracking a drifting dead zone")
+    return fig
