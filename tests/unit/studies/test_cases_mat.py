@@ -76,6 +76,8 @@ def test_matrices_key_fills_what_is_not_written(tmp_path):
         ({"Kn": np.full((3, 3), np.nan)}, 'M = "model.mat:Mass"\nC = "model.mat:Damping"\n'
          'K = "model.mat:Kn"\nB = "model.mat:Input"', "NaN or Inf"),
         ({}, 'matrices = "model.txt"', "not a MATLAB file"),
+        ({}, 'matrices = "%s.mat"' % ("x" * 5000), "key 'plant.M': no file"),
+        ({}, 'matrices = "a\\u0000.mat"', "key 'plant.M': no file"),
         ({}, 'M = "model.mat:"\nC = "model.mat:Damping"\nK = "model.mat:Stiffness"\n'
              'B = "model.mat:Input"', "no variable name"),
     ],

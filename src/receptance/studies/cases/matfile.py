@@ -83,7 +83,11 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
     import scipy.sparse
 
     where = f"key 'plant.{key}'"
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte
+        found = False
+    if not found:
         raise CaseFileError(f"{where}: no file {path}")
     try:
         content = scipy.io.loadmat(str(path))
@@ -155,7 +159,10 @@ def resolve_plant_matrices(plant: dict[str, Any], source: str) -> dict[str, Any]
     if default is not None and not default.lower().endswith(".mat"):
         raise CaseFileError(
             f"key 'plant.matrices': {default!r} is not a MATLAB file; give \"model.mat\"")
-    folder = Path(source).parent if Path(source).is_file() else Path.cwd()
+    try:
+        folder = Path(source).parent if Path(source).is_file() else Path.cwd()
+    except (OSError, ValueError):
+        folder = Path.cwd()
     for key in MAT_KEYS:
         spec = out.get(key)
         if spec is None and default is not None:
