@@ -24,7 +24,6 @@ import numpy as np
 
 from receptance.errors import CaseFileError, ReceptanceError
 from receptance.jsonable import jsonable
-from receptance.plots import actuators as _actuators  # noqa: F401 - registers its kinds
 from receptance.plots import study as ps
 from receptance.report import (
     FigureRef,

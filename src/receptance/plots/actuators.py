@@ -7,6 +7,10 @@
 - :func:`plot_describing_functions` -- ``|N|`` and the phase of ``N`` against ``A``;
 - :func:`plot_chain_sweep` -- predicted and simulated amplitude and frequency against a swept
   actuator parameter.
+
+Importing this module registers the study-figure kinds ``"actuator_limit_cycle"`` (the
+case's chain: harmonic balance beside each scenario's simulated ``v``) and
+``"actuator_describing_function"`` (:mod:`receptance.plots.registry`).
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from receptance.plots.registry import FigureInput, figure_kind
+from receptance.plots.style import styled
 
 __all__ = ["plot_chain_limit_cycles", "plot_chain_sweep", "plot_describing_functions"]
 
@@ -170,3 +177,43 @@ def plot_chain_sweep(rows: Sequence[dict[str, Any]], x: Any, xlabel: str, *,
     if title:
         fig.suptitle(title)
     return fig
+
+
+@figure_kind("actuator_limit_cycle")  # not styled: its panel titles are sized for the default
+def _draw_actuator_cycle(f: FigureInput) -> Figure | None:
+    """The case's chain: harmonic balance beside each scenario's simulated ``v``."""
+    if f.actuator is None or not f.results:
+        return None
+    from receptance.studies.actuators import measure_cycle
+
+    a = f.actuator()
+    pred, i = a["prediction"], a["input"]
+    rows = []
+    for r, label in zip(f.results, f.labels, strict=True):
+        t, v = np.asarray(r.t), np.asarray(r.v)[:, 0, i]
+        meas = measure_cycle(t, v, 0.5 * float(t[-1]))  # the second half: the settled cycle
+        stable = pred.stable
+        best = None
+        if stable:
+            best = (min(stable, key=lambda c: abs(c.omega - meas["omega"]))
+                    if np.isfinite(meas["omega"]) else stable[0])
+        rows.append({"label": label, "chain": a["chain"], "predicted": pred.limit_cycles,
+                     "best": best, "simulated": meas, "t": t, "v": v,
+                     "loop": pred.loop.name, "loop_object": pred.loop})
+    return plot_chain_limit_cycles(rows, title=f.title)
+
+
+@figure_kind("actuator_describing_function", labels_in_caption=False)
+@styled
+def _draw_actuator_df(f: FigureInput) -> Figure | None:
+    """The describing function of the case's chain beside its dead zone's alone."""
+    if f.actuator is None:
+        return None
+    from receptance.control.nonlinear.chains import ActuatorChain
+
+    chain = f.actuator()["chain"]
+    chains = {"the case's chain": chain}
+    if chain.dead_zone is not None and (chain.saturation is not None
+                                        or chain.backlash is not None):
+        chains["its dead zone alone"] = ActuatorChain(dead_zone=chain.dead_zone)
+    return plot_describing_functions(chains, title=f.title)

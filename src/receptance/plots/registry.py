@@ -53,6 +53,10 @@ class FigureInput:
     frequency : callable, optional
         ``frequency() -> CaseFrequency``: the frequency views of the case (the ``bode_*``
         kinds), computed only when such a figure is drawn.
+    actuator : callable, optional
+        ``actuator() -> dict``: the harmonic balance of the case's actuator chain (``chain``,
+        ``input``, ``prediction``: :func:`~receptance.studies.actuators.analyze_actuator`;
+        the ``actuator_*`` kinds of issue 14), computed only when such a figure is drawn.
     """
 
     kind: str
@@ -64,6 +68,7 @@ class FigureInput:
     analyses: dict[str, Any] = field(default_factory=dict)
     noise: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
     frequency: Callable[[], Any] | None = None
+    actuator: Callable[[], Any] | None = None
 
 
 #: A drawer: the figure of a :class:`FigureInput`, or None when there is nothing to draw.

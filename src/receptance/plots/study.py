@@ -36,6 +36,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from receptance.plots import actuators as _actuators  # noqa: F401 - the issue-14 kinds
 from receptance.plots import bode as _bode  # noqa: F401 - registers the frequency kinds
 from receptance.plots.registry import (
     FIGURE_KINDS,

@@ -499,7 +499,26 @@ def studies_for(case: Case) -> list[Study]:
             out = _fix_range_kinds(_case4_studies(), {"4.46": "control", "4.48": "states"})
     else:
         out = _generic_studies(case)
-    return _with_frequency_views(out, case)
+    return _with_frequency_views(out + _actuator_studies(case), case)
+
+
+def _actuator_studies(case: Case) -> list[Study]:
+    """Issue 14: the case's saturation / backlash, predicted beside simulated cycles."""
+    if case.plant.saturation is None and case.plant.backlash is None:
+        return []
+    scen = [Scenario("(A) as in the case file")]
+    if case.compensation.kind != "none":
+        scen.append(Scenario("(B) no compensation", {"compensation.kind": "none"}))
+    return [Study(
+        "actuator_chain", "Beyond the dissertation: the actuator's saturation and backlash",
+        tuple(scen),
+        (FigureSpec("actuator_chain_limit_cycle", "", "actuator_limit_cycle",
+                    scenarios=(len(scen) - 1,),
+                    caption="our addition (issue 14): harmonic balance of the uncompensated "
+                            "loop with the case's actuator chain, beside the simulated v"),
+         FigureSpec("actuator_chain_displacements", "", "displacements", layout="panels"),
+         FigureSpec("actuator_chain_describing_function", "", "actuator_describing_function",
+                    caption="our addition (issue 14): describing function of the chain")))]
 
 
 #: The frequency views drawn for every case (the design's loops, not a study's runs).

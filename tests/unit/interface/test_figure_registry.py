@@ -30,6 +30,9 @@ KINDS = {"states", "displacements", "velocities", "phase", "control", "estimates
          "response_control", "control_omega", "noise", "nyquist", "limit_cycle"}
 # the frequency views (plots/bode.py; drawn in tests/unit/interface/test_figure_bode.py)
 BODE = {"bode_receptance", "bode_open_loop", "bode_nyquist", "bode_sensitivity", "bode_filter"}
+# the actuator chain of issue 14 (plots/actuators.py; drawn in tests/unit/studies/
+# test_actuator_cases.py)
+ACTUATOR = {"actuator_limit_cycle", "actuator_describing_function"}
 
 
 def _result(seed: int, n: int = 3, m: int = 1, T: int = 31) -> Result:
@@ -52,7 +55,7 @@ def analyses() -> dict:
 
 
 def test_every_documented_and_catalogued_kind_is_registered():
-    assert set(ps.FIGURE_KINDS) == KINDS | BODE
+    assert set(ps.FIGURE_KINDS) == KINDS | BODE | ACTUATOR
     used = {spec.kind for name in builtin_names() for st in studies_for(as_case(name))
             for spec in st.figures}
     assert used <= set(ps.FIGURE_KINDS), used - set(ps.FIGURE_KINDS)

@@ -143,3 +143,26 @@ def test_analyze_actuator_without_a_nonlinearity(capsys, tmp_path):
     p.write_text(text[:start] + text[end:])
     code, out, err = run_cli(capsys, "analyze", str(p), "--actuator")
     assert code == 2 and "no actuator nonlinearity" in err
+
+
+def test_a_case_with_actuator_keys_gets_the_actuator_study_and_its_figures(tmp_path):
+    from receptance import pipeline
+    from receptance.studies.actuators import analyze_actuator, measure_cycle
+    from receptance.studies.catalogue import list_studies
+    from receptance.studies.runner import run_study
+
+    assert "actuator_chain" not in list_studies(load_case("case4"))
+    case = load_case("case4", ["plant.backlash.right=[0.3]", "simulation.t_final=60"])
+    assert "actuator_chain" in list_studies(case)
+    res = run_study(case, "actuator_chain")
+    files = pipeline.draw_study(case, res, tmp_path)
+    names = {f.path.name for f in files}
+    assert names == {"actuator_chain_limit_cycle.png", "actuator_chain_displacements.png",
+                     "actuator_chain_describing_function.png"}
+    assert all(f.path.stat().st_size > 10_000 for f in files)
+    # what the limit-cycle figure shows: the uncompensated run's cycle is the predicted one
+    r = res.scenarios[-1].result
+    meas = measure_cycle(r.t, r.v[:, 0, 0], 30.0)
+    (best,) = analyze_actuator(case).stable
+    assert meas["first_harmonic"] == pytest.approx(best.amplitude, rel=0.05)
+    assert meas["omega"] == pytest.approx(best.omega, rel=0.02)
