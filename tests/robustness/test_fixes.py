@@ -169,3 +169,20 @@ def test_report_model_table_is_the_controllers_model(tmp_path):
     table = _case_tables(rc.case_summary(case))[0]
     labels = [row[0] for row in table.rows]
     assert labels[0] == "source" and any(lb.startswith("true plant K") for lb in labels)
+
+
+# ----------------------------------------------------------------- a pole on the contour
+@pytest.mark.evals  # 5 s of harmonic balance
+def test_delayed_analysis_of_case1_steps_around_the_pole_on_the_axis():
+    # Test case I is marginally stable (a pole at 1j): the Nyquist contour steps around it,
+    # and its count equals the delayed loop's unstable roots found by the spectral solver
+    from receptance.studies.design import design_gains
+
+    case = load_case("case1")
+    assert np.min(np.abs(case.system.poles.real)) < 1e-12
+    analysis = rc.analyze_case(case, "delayed")
+    d = design_gains(case)
+    roots = rc.delayed_loop_roots(case.system, d.F, d.G, case.delay, count=30)
+    assert roots[-1].s.real < 0  # the list reaches the stable side: every unstable root is in it
+    assert analysis.unstable_poles_linear == sum(r.s.real > 0 for r in roots) == 4
+    assert analysis.limit_cycles  # the crossings are found

@@ -164,8 +164,15 @@ def delay_free_loop(
     if not np.isfinite(tau) or tau < 0:
         raise ModelError(f"delay must be finite and >= 0, got {delay}")
 
+    # a plant pole on the imaginary axis lies on the Nyquist contour: step around it (the
+    # contour runs sigma to its right, so such a pole counts as stable; sigma is 1e-7 of the
+    # plant's frequency scale, far below any damping a closed-loop pole can have here)
+    scale = max(1.0, float(np.max(np.abs(system.poles))))
+    on_axis = bool(np.any(np.abs(system.poles.real) <= 1e-9 * scale))
+    sigma = 1e-7 * scale if (tau > 0 and on_axis) else 0.0
+
     def response(omega: np.ndarray) -> np.ndarray:
-        s = 1j * np.asarray(omega, dtype=float)
+        s = sigma + 1j * np.asarray(omega, dtype=float)
         HB = system.receptance_input(s)  # (..., n, m)
         T = (s[..., None, None] * F + G) @ HB  # (..., m, m)
         if tau > 0:
@@ -185,13 +192,16 @@ def delay_free_loop(
             return int(np.sum(np.linalg.eigvals(A_).real > 0))
 
     elif system.m == 1:
-        open_unstable = int(np.sum(system.poles.real > 0))
+        open_unstable = int(np.sum(system.poles.real > sigma))
     name = "delay-free" if tau == 0 else "delayed"
     desc = (
         "continuous loop L(jw) = -(jwF + G) H(jw) B (eq. 2.39)"
         if tau == 0
         else f"continuous loop L(jw) = -(jwF + G) H(jw) B exp(-jw {tau:g}) (delay, no predictor)"
     )
+    if sigma:
+        desc += (f", evaluated at s = {sigma:.2g} + jw (right of the plant's poles on the "
+                 "imaginary axis)")
     if system.m > 1:
         desc += f"; input {i} analysed, the other inputs linear"
     return Loop(
