@@ -597,7 +597,8 @@ class SecondOrderSystem:
         """The second-order model of a python-control ``StateSpace`` or ``TransferFunction``.
 
         The state is first brought to ``xi = [x; x']``: it already is when
-        ``A = [[0, I], [-M^-1 K, -M^-1 C]]``; otherwise the outputs say what it is,
+        ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, or it is interleaved ``[x_1, x_1', x_2, ...]``
+        (detected from ``A``); otherwise the outputs say what it is,
         either the ``n`` displacements (``T = [C; C A]``, ``D = 0``) or ``2n`` outputs
         ``[x; x']`` (``T = C``). In those coordinates ``A`` must be of that form and the
         input ``[0; M^-1 B]``; then ``K = -M (A_21)``, ``C = -M (A_22)``, ``B = M B_2``.
@@ -645,8 +646,17 @@ class SecondOrderSystem:
         n = N // 2
         scale = max(1.0, float(np.max(np.abs(A))))
         tol = rtol * scale
-        if np.allclose(A[:n, :n], 0, atol=tol) and np.allclose(A[:n, n:], np.eye(n), atol=tol):
+
+        def grouped(a: np.ndarray) -> bool:
+            return bool(np.allclose(a[:n, :n], 0, atol=tol)
+                        and np.allclose(a[:n, n:], np.eye(n), atol=tol))
+
+        # the state interleaved, [x1, x1', x2, x2', ...] (as many tools order it)
+        perm = np.concatenate([np.arange(0, N, 2), np.arange(1, N, 2)])
+        if grouped(A):
             T = np.eye(N)
+        elif grouped(A[np.ix_(perm, perm)]):
+            T = np.eye(N)[perm]
         elif Cs.shape[0] == n and not np.any(Ds):
             T = np.vstack([Cs, Cs @ A])
         elif Cs.shape[0] == N and not np.any(Ds):
@@ -654,7 +664,8 @@ class SecondOrderSystem:
         else:
             raise ModelError(
                 f"the realisation ({N} states, {Cs.shape[0]} outputs) is not of second-order "
-                "form: give A = [[0, I], [-M^-1 K, -M^-1 C]], B = [0; M^-1 B], or outputs that "
+                "form: give A = [[0, I], [-M^-1 K, -M^-1 C]], B = [0; M^-1 B] (state [x; x'] "
+                "or [x1, x1', x2, x2', ...]), or outputs that "
                 f"are the {n} displacements (D = 0) or [x; x'] ({N} outputs)")
         if np.linalg.cond(T) > 1e10:
             raise ModelError(

@@ -77,6 +77,17 @@ def test_other_realisations_with_displacement_outputs():
     assert rel(back2.receptance(S_POINTS), sys.receptance(S_POINTS)) <= 1e-9
 
 
+def test_interleaved_state():
+    sys = toml_system("case4")
+    n = sys.n
+    A, Bs = sys.first_order()
+    order = [i // 2 + (i % 2) * n for i in range(2 * n)]  # x1, x1', x2, x2', ...
+    ss = control.ss(A[np.ix_(order, order)], Bs[order], np.eye(2 * n), np.zeros((2 * n, sys.m)))
+    back = SecondOrderSystem.from_control(ss, M=sys.M)
+    for got, want in ((back.C, sys.C), (back.K, sys.K), (back.B, sys.B)):
+        assert rel(got, want) <= 1e-12
+
+
 def test_siso_transfer_function():
     m, c, k = 2.0, 0.4, 50.0
     back = SecondOrderSystem.from_control(control.tf([3.0], [m, c, k]), M=[[m]])
