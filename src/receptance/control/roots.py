@@ -43,8 +43,10 @@ def sampled_closed_loop_poles(
 class DelayedRoot:
     """A characteristic root of the delayed loop and its relative residual.
 
-    ``residual`` is ``sigma_min(T(s)) / ||T(s)||_2`` with
-    ``T(s) = M s^2 + (C - B F e^{-s tau}) s + K - B G e^{-s tau}``.
+    ``residual`` is ``sigma_min(T(s))`` relative to the size of the terms of
+    ``T(s) = M s^2 + (C - B F e^{-s tau}) s + K - B G e^{-s tau}``: over
+    ``||M|| |s|^2 + ||C|| |s| + ||K|| + |e^{-s tau}| (||BF|| |s| + ||BG||)`` (2-norms), a
+    backward error that means the same for one DOF (``|det T|`` over its terms) as for many.
     """
 
     s: complex
@@ -58,6 +60,21 @@ def _char_matrix(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, tau: f
     T = system.M * s**2 + (system.C - BF * e) * s + system.K - BG * e
     dT = 2 * system.M * s + system.C - BF * e + tau * e * BF * s + tau * e * BG
     return T, dT
+
+
+def _residual(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, tau: float,
+              s: complex, T: np.ndarray) -> float:
+    """``sigma_min(T(s))`` over the sizes of ``T``'s terms (see :class:`DelayedRoot`).
+
+    Relative to ``||T||`` alone it would be 1 for every 1 x 1 ``T``: the terms' sizes
+    make it scale-aware for a single DOF too.
+    """
+    a, e = abs(s), abs(np.exp(-s * tau))
+    scale = (np.linalg.norm(system.M, 2) * a * a + np.linalg.norm(system.C, 2) * a
+             + np.linalg.norm(system.K, 2)
+             + e * (np.linalg.norm(system.B @ F, 2) * a + np.linalg.norm(system.B @ G, 2)))
+    sigma = np.linalg.svd(T, compute_uv=False)[-1]
+    return float(sigma / max(scale, np.finfo(float).tiny))
 
 
 def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +135,7 @@ def delayed_loop_roots(
         roots = []
         for s in poles:
             T, _ = _char_matrix(system, F, G, 0.0, s)
-            res = float(np.linalg.svd(T, compute_uv=False)[-1] / np.linalg.norm(T, 2))
+            res = _residual(system, F, G, 0.0, s, T)
             roots.append(DelayedRoot(complex(s), res))
         roots.sort(key=lambda r: (-r.s.real, -r.s.imag))
         return roots[:count]
@@ -188,7 +205,7 @@ def _refined(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, delay: flo
         T, _ = _char_matrix(system, F, G, delay, s)
         if not np.all(np.isfinite(T)):
             continue
-        res = float(np.linalg.svd(T, compute_uv=False)[-1] / np.linalg.norm(T, 2))
+        res = _residual(system, F, G, delay, s, T)
         if not (ok or res < tol) or res >= tol or not np.isfinite(s):
             continue
         if any(abs(s - r.s) <= 1e-7 * max(1.0, abs(s)) for r in found):
