@@ -51,7 +51,7 @@ def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
         ``"auto"``: ``"predictor"`` for a discrete FSP (ERRATA E16: its model is driven by
         ``v``), ``"continuous-predictor"`` for a continuous one
         (:func:`~receptance.control.nonlinear.cfsp_loop.continuous_predictor_loop`), else
-        ``"delay-free"`` (an ideal predictor).
+        ``"delayed"`` for a delay without a predictor, else ``"delay-free"``.
     input_index : int
 
     Returns
@@ -61,7 +61,7 @@ def case_loop(case: Case, loop: str = "auto", input_index: int = 0) -> Loop:
     d = design_gains(case)
     if loop == "auto":
         loop = {"discrete": "predictor", "continuous": "continuous-predictor"}.get(
-            case.predictor.kind, "delay-free")
+            case.predictor.kind, "delayed" if case.delay > 0 else "delay-free")
     if loop == "continuous-predictor":
         if case.predictor.kind != "continuous" or case.m != 1:
             raise CaseFileError("the continuous-predictor loop needs predictor.kind = "

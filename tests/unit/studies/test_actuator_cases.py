@@ -114,6 +114,8 @@ def test_analyze_actuator_prints_harmonic_balance_solutions_of_the_chain(capsys,
         assert N == pytest.approx(complex(chain.describing_function(c["amplitude"], c["bias"])),
                                   abs=1e-9)
         assert complex(lp(c["omega"])) * N == pytest.approx(-1.0, abs=1e-6)
+    # without a predictor the actuator sees the delayed loop
+    assert case_loop(load_case("case4", ["predictor.kind='none'"])).name == "delayed"
     png = tmp_path / "df.png"
     code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", *sets, "--plot", str(png))
     assert code == 0, err
