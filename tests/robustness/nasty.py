@@ -319,13 +319,14 @@ CLI_ROWS.append(("scheduler-and-workers", ["sweep", "case4", "--grid", "plant.de
                                            "--workers", "2", "--scheduler", "tcp://x:1"]))
 
 # ------------------------------------------------------------------ 7. messages
+# (a built-in case must work: its analyses exit 0)
 CLI_ROWS += [
-    ("msg-analyze-case1-delayed", ["analyze", "case1", "--loop", "delayed", "--json"]),
-    ("msg-analyze-case1-sampled", ["analyze", "case1", "--loop", "sampled", "--json"]),
-    ("msg-analyze-case2-delayed", ["analyze", "case2", "--loop", "delayed", "--json"]),
-    ("msg-analyze-case3-delayed", ["analyze", "case3", "--loop", "delayed", "--json"]),
-    ("msg-analyze-case4-delayed", ["analyze", "case4", "--loop", "delayed", "--json"]),
-    ("msg-analyze-case4-sampled", ["analyze", "case4", "--loop", "sampled", "--json"]),
+    ("msg-analyze-case1-delayed", ["analyze", "case1", "--loop", "delayed", "--json"], (0,)),
+    ("msg-analyze-case1-sampled", ["analyze", "case1", "--loop", "sampled", "--json"], (0,)),
+    ("msg-analyze-case2-delayed", ["analyze", "case2", "--loop", "delayed", "--json"], (0,)),
+    ("msg-analyze-case3-delayed", ["analyze", "case3", "--loop", "delayed", "--json"], (0,)),
+    ("msg-analyze-case4-delayed", ["analyze", "case4", "--loop", "delayed", "--json"], (0,)),
+    ("msg-analyze-case4-sampled", ["analyze", "case4", "--loop", "sampled", "--json"], (0,)),
     ("msg-analyze-loop-empty", ["analyze", "case4", "--loop", ""]),
     ("msg-analyze-no-dz", ["analyze", "case4", "--set", "plant.dead_zone.right=[0.0]",
                            "--set", "plant.dead_zone.left=[0.0]", "--json"]),
