@@ -23,11 +23,14 @@ from typing import Any
 import numpy as np
 
 from receptance.errors import CaseFileError, ModelError
-from receptance.studies.build import simulate_case
+from receptance.simulation.disturbance import InputDisturbance
+from receptance.simulation.simulate import simulate
+from receptance.studies.build import build_controller, build_plant, simulate_case
 from receptance.studies.cases import Case, load_case
 from receptance.studies.delay import linear_case
 
-__all__ = ["BiasStudy", "RejectionStudy", "estimate_bias", "rejection_ratio"]
+__all__ = ["BiasStudy", "OmegaFeedForward", "RejectionStudy", "estimate_bias",
+           "feedforward_bias", "feedforward_rejection", "rejection_ratio"]
 
 
 @dataclass
@@ -193,3 +196,177 @@ def estimate_bias(case: Case | str, amplitude: Any, *, kind: str = "step",
                      np.array(dz.right, dtype=float), np.array(dz.left, dtype=float),
                      {"frequency": float(frequency), "time": float(time),
                       "t_final": float(r.t[-1]), "compensation": case.compensation.kind})
+
+
+# ------------------------------------------------------------------ feed-forward experiment
+class OmegaFeedForward:
+    """The case's controller plus feed-forward of an input-disturbance estimate (experiment).
+
+    A disturbance observer at ``Ts`` on the nominal ZOH model ``(Ad, Bd)`` with the nominal
+    delay of ``d = tau / Ts`` samples: ``w_hat[j] = Bd^+ (xi[j] - Ad xi[j-1]) - u[j-1-d]``
+    (``u`` the command this object sent, feed-forward included: the observer's ``omega``
+    with the total command), low-passed by ``q[j] = a q[j-1] + (1 - a) w_hat[j]``
+    (``a = exp(-Ts / tau_q)``) and subtracted: ``u[j] = u_fb[j] - q[j]``, which reaches the
+    plant through the same delay. A user controller object: the interpreted (numpy) loop
+    calls it back.
+
+    Parameters
+    ----------
+    inner : Controller
+        The case's controller (:func:`receptance.studies.build.build_controller`).
+    case : Case
+        Gives the nominal model and delay.
+    tau_q : float
+        Time constant [s] of the estimate's low-pass filter (0: none).
+    """
+
+    def __init__(self, inner: Any, case: Case, tau_q: float = 0.0) -> None:
+        self.inner = inner
+        self.dt, self.Ts = inner.dt, inner.Ts
+        self.ratio = int(round(self.Ts / self.dt))
+        z = case.system.zoh(self.Ts)
+        self.Ad, self.Bd = np.array(z.Ad), np.array(z.Bd)
+        self.Bp = np.linalg.pinv(self.Bd)
+        self.d = int(round(case.delay / self.Ts))
+        self.a = float(np.exp(-self.Ts / tau_q)) if tau_q > 0 else 0.0
+        self.needs_ubar = inner.needs_ubar
+
+    def reset(self, batch: int = 1) -> None:
+        """Start again for ``batch`` scenarios."""
+        self.inner.reset(batch)
+        m, N = self.Bd.shape[1], self.Ad.shape[0]
+        self._k = 0
+        self._xi = None
+        self._sent = np.zeros((self.d + 1, batch, m))  # u[j-1-d] .. u[j-1], oldest first
+        self._q = np.zeros((batch, m))
+        self._u = np.zeros((batch, m))
+        self._N = N
+
+    def step(self, x: np.ndarray, xdot: np.ndarray, ubar: np.ndarray | None = None
+             ) -> np.ndarray:
+        """The inner command plus the feed-forward, ``(batch, m)``."""
+        u_fb = np.asarray(self.inner.step(x, xdot, ubar), dtype=float)
+        if self._k % self.ratio == 0:
+            xi = np.hstack([x, xdot])
+            if self._xi is not None:
+                w = (xi - self._xi @ self.Ad.T) @ self.Bp.T - self._sent[0]
+                self._q = self.a * self._q + (1.0 - self.a) * w
+            self._xi = xi
+            self._u = u_fb - self._q
+            self._sent = np.concatenate([self._sent[1:], self._u[None]])
+        self._k += 1
+        return self._u
+
+    @property
+    def v(self) -> np.ndarray:
+        """The inner controller's ``v``."""
+        return self.inner.v
+
+    @property
+    def predicted_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The inner predictor's state."""
+        return self.inner.predicted_state
+
+    @property
+    def estimates(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The inner estimator's break points."""
+        return self.inner.estimates
+
+    @property
+    def omega(self) -> np.ndarray | None:
+        """The inner estimator's ``omega``."""
+        return self.inner.omega
+
+
+def _ff_run(case: Case, dist: InputDisturbance, batch: int, tau_q: float | None,
+            t_final: float | None) -> Any:
+    h = float(case.simulation.step)
+    inner = build_controller(case, h=h, compiled=False)
+    ctl = inner if tau_q is None else OmegaFeedForward(inner, case, tau_q)
+    s = case.simulation
+    n = case.n
+    return simulate(build_plant(case), ctl, h=h,
+                    t_final=float(s.t_final if t_final is None else t_final),
+                    x0=s.x0 if s.x0 is not None else np.zeros(n),
+                    xdot0=s.xdot0 if s.xdot0 is not None else np.zeros(n), batch=batch,
+                    input_disturbance=dist.force(case.system.B, batch), engine="numpy")
+
+
+def feedforward_rejection(case: Case | str, frequency: Any, tau_q: Any = (0.0,), *,
+                          amplitude: float = 1.0, t_final: float | None = None
+                          ) -> RejectionStudy:
+    """:func:`rejection_ratio` of the linear loop without and with :class:`OmegaFeedForward`.
+
+    Parameters
+    ----------
+    case : Case or str
+    frequency : array_like
+        Sinusoidal disturbance frequencies [Hz] (> 0).
+    tau_q : sequence of float
+        Low-pass time constants [s] of the feed-forward, one design each.
+    amplitude : float
+    t_final : float, optional
+
+    Returns
+    -------
+    RejectionStudy
+        Designs ``"without"`` and ``"feed-forward, tau_q = ..."``; numpy engine.
+    """
+    case = _case(case)
+    f = np.asarray(frequency, dtype=float)
+    if f.ndim != 1 or np.any(f <= 0):
+        raise CaseFileError("the disturbance frequencies must be > 0 Hz")
+    m, n = case.system.m, case.system.n
+    base = linear_case(case).with_changes({"simulation.x0": [0.0] * n,
+                                           "simulation.xdot0": [0.0] * n})
+    dist = InputDisturbance("sine", amplitude=[amplitude] * m, frequency=f)
+    rms_open = np.array([_forced(case, fi, case.system.B @ np.full(m, amplitude))
+                         for fi in f]) / np.sqrt(2.0)
+    labels, closed = [], []
+    for tq in (None, *tau_q):
+        r = _ff_run(base, dist, f.size, None if tq is None else float(tq), t_final)
+        late = r.t >= r.t[-1] * 2.0 / 3.0
+        norm2 = np.sum(r.x[late] ** 2, axis=2)
+        closed.append(np.where(r.diverged, np.inf, np.sqrt(np.mean(norm2, axis=0))))
+        labels.append("without" if tq is None else f"feed-forward, tau_q = {float(tq):g} s")
+    rms_closed = np.array(closed)
+    return RejectionStudy(case.name, f, labels, rms_closed / rms_open[None, :], rms_closed,
+                          rms_open, {"amplitude": float(amplitude), "t_final": float(r.t[-1]),
+                                     "engine": "numpy"})
+
+
+def feedforward_bias(case: Case | str, amplitude: Any, tau_q: float = 0.0, *,
+                     t_final: float | None = None) -> tuple[BiasStudy, BiasStudy]:
+    """:func:`estimate_bias` under a step input disturbance, without and with feed-forward.
+
+    Parameters
+    ----------
+    case : Case or str
+        With a dead zone and the ``uio`` compensation.
+    amplitude : array_like
+        Step amplitudes (one scenario each).
+    tau_q : float
+        Low-pass time constant [s] of the feed-forward.
+    t_final : float, optional
+
+    Returns
+    -------
+    (BiasStudy, BiasStudy)
+        Without, with; numpy engine.
+    """
+    case = _case(case)
+    dz = case.plant.dead_zone
+    if dz is None or case.compensation.kind != "uio":
+        raise CaseFileError(f"case {case.name!r} needs a dead zone and compensation.kind = "
+                            "'uio' for the feed-forward bias study")
+    A = np.asarray(amplitude, dtype=float)
+    m = case.system.m
+    dist = InputDisturbance("step", amplitude=np.repeat(A[:, None], m, axis=1))
+    out = []
+    for tq in (None, float(tau_q)):
+        r = _ff_run(case, dist, A.size, tq, t_final)
+        out.append(BiasStudy(case.name, A, "step", np.array(r.right[-1]), np.array(r.left[-1]),
+                             np.array(dz.right, dtype=float), np.array(dz.left, dtype=float),
+                             {"t_final": float(r.t[-1]), "feedforward": tq is not None,
+                              "tau_q": tq}))
+    return out[0], out[1]
