@@ -307,7 +307,10 @@ def convert(key: str, value: Any, kind: Any) -> Any:
         for v in value:
             if isinstance(v, str):
                 try:
-                    c = complex(v.replace(" ", "").replace("i", "j"))
+                    t = v.replace(" ", "")
+                    if t.endswith(("i", "I")) and not t.lower().endswith("inf"):
+                        t = t[:-1] + "j"  # "-1+2i": a trailing i is the imaginary unit
+                    c = complex(t)
                 except ValueError:
                     raise fail(f" ({v!r} is not a complex number like \"-1+1j\")") from None
             elif isinstance(v, (int, float)) and not isinstance(v, bool):
