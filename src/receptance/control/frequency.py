@@ -149,6 +149,21 @@ class FrequencyResponse:
                 cols[f"phase {tag} [deg]"] = ph[:, i, j]
         return pd.DataFrame(cols, index=pd.Index(self.omega, name="omega [rad/s]"))
 
+    def to_frd(self) -> Any:
+        """python-control ``FrequencyResponseData`` of the same values (issue 16).
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            Outputs ``p``, inputs ``q``, ``omega`` [rad/s]; ``dt = Ts`` for a sampled
+            response (0 otherwise). A delayed loop has no rational model, so this is the
+            only way to hand it to python-control (e.g. ``control.stability_margins``).
+        """
+        import control
+
+        return control.frd(np.moveaxis(self.values, 0, -1), self.omega,
+                           dt=0 if self.Ts is None else self.Ts, name=self.name)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: omega, magnitude, unwrapped phase [deg] per channel."""
         mag, ph = self.magnitude(), self.phase()
