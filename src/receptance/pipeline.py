@@ -743,6 +743,20 @@ def run_cases(
                         results[rob.name] = rob
                         figures += [f.path.with_suffix(f".{fmt}") for f in rob.figures
                                     for fmt in formats]
+                # issue 14's compensated loops (Test case I only, full runs only)
+                from receptance.plots.compensation import compensation_report
+
+                try:
+                    comp = compensation_report(case, out / folder, formats)
+                except Exception as exc:  # noqa: BLE001 - reported; the other studies run
+                    msg = _failure(case.name, "compensation", exc)
+                    case_errors.append(msg)
+                    errors.append(msg)
+                else:
+                    if comp is not None:
+                        results[comp.name] = comp
+                        figures += [f.path.with_suffix(f".{fmt}") for f in comp.figures
+                                    for fmt in formats]
             if is_builtin(case) and "limit_cycle" in results:
                 rows = jsonable(compare_printed(case, results))
                 new = [f"{case.name}: summary: printed vs computed: {r['quantity']}: "

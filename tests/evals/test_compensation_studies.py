@@ -67,3 +67,16 @@ def test_tracking_map_reproduces_the_docs_and_the_trade_off():
             assert np.all(m.lag[i] >= 0.1 * (d + 1 + lam / (1 - lam)) - 0.5), lam
     fig = plot_tracking_map(m)
     assert fig.axes[0].get_xlabel() == "drift frequency [Hz]"
+
+
+def test_the_report_study_draws_the_three_figures(tmp_path):
+    """``receptance run``'s full run: Test case I gets the compensation study, others none."""
+    from receptance.plots.compensation import compensation_report
+
+    r = compensation_report(load_case("case1"), tmp_path)
+    assert r.name == "compensation" and not r.scenarios
+    assert sorted(f.path.name for f in r.figures) == [
+        "compensation_backlash.png", "compensation_saturation.png", "compensation_tracking.png"]
+    assert all(f.path.stat().st_size > 10_000 for f in r.figures)
+    assert any("1.73" in line for line in r.findings())
+    assert compensation_report(load_case("case2"), tmp_path) is None

@@ -7,19 +7,25 @@
   limits or widths in the legend);
 - :func:`plot_tracking_map` -- RMS error of the break-point estimate and its lag against
   the drift frequency, one line per law, from
-  :func:`~receptance.studies.compensation.tracking_map`.
+  :func:`~receptance.studies.compensation.tracking_map`;
+- :func:`compensation_report` -- the three, computed and drawn, as a report study of Test
+  case I (``receptance run``'s full run).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from receptance.plots.style import styled
+from receptance.studies.runner import FigureFile, StudyResult
 
-__all__ = ["plot_compensation", "plot_tracking_map"]
+__all__ = ["CompensationReport", "compensation_report", "plot_compensation",
+           "plot_tracking_map"]
 
 
 def _final_note(kind: str, final: dict[str, float]) -> str:
@@ -120,3 +126,92 @@ def plot_tracking_map(tmap: Any, *, title: str = "", unit: str = "N") -> Figure:
     ax_l.legend(fontsize=7)
     fig.suptitle(title or f"{tmap.case}: tracking a drifting dead zone")
     return fig
+
+
+@dataclass
+class CompensationReport(StudyResult):
+    """The compensation studies as a report study (:func:`compensation_report`)."""
+
+    lines: list[str] = field(default_factory=list)
+
+    def findings(self) -> list[str]:
+        """The computed sentences."""
+        return list(self.lines)
+
+
+def compensation_report(case: Any, out_dir: str | Path,
+                        formats: tuple[str, ...] = ("png",)) -> CompensationReport | None:
+    """Issue 14's compensated loops for the report: computed, drawn, findings written.
+
+    The saturation handling, the backlash inverse and the tracking law on Test case I at
+    docs/nonlinearities.md's settings (300 s runs; a few seconds in all).
+
+    Parameters
+    ----------
+    case : Case
+        Only the built-in Test case I gets the study (its settings are that case's).
+    out_dir : str or Path
+        The case's figure folder.
+    formats : tuple of str
+        Figure formats (the first is the report's).
+
+    Returns
+    -------
+    CompensationReport or None
+        Named ``"compensation"``; None for any other case.
+    """
+    import time
+
+    from receptance.studies import compensation as sc
+    from receptance.studies.units import is_builtin
+
+    if not (is_builtin(case) and case.name == "case1"):
+        return None
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    files: list[FigureFile] = []
+    lines: list[str] = []
+
+    def save(fig: Figure, key: str, caption: str) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        for fmt in formats:
+            fig.savefig(out / f"{key}.{fmt}")
+        files.append(FigureFile(out / f"{key}.{formats[0]}", "", caption, key))
+
+    sat = sc.saturation_study()
+    save(plot_compensation(sat, title="saturation +-0.15 N after the dead zone"),
+         "compensation_saturation",
+         "our addition (issue 14): a +-0.15 N actuator after the dead zone 0.9 / 0.75 N; the "
+         "UIO alone, saturation handling with the true limits, and with limits adapted from "
+         "+-1 N (K = 1/s)")
+    un, ad = sat.run("unhandled"), sat.run("adapted")
+    lines.append(f"saturation unhandled: b_r estimate {un.final['right']:.3g} (true 0.9), "
+                 f"tail |x1| {un.tail:.2g} m; handled, limits adapted from +-1: "
+                 f"{ad.final['upper']:.4f} / {ad.final['lower']:.4f}, estimates "
+                 f"{ad.final['right']:.4f} / {ad.final['left']:.4f}, tail {ad.tail:.2g} m")
+    bl = sc.backlash_study()
+    save(plot_compensation(bl, title="backlash 0.3 / 0.3 N after the dead zone"),
+         "compensation_backlash",
+         "our addition (issue 14): a play of 0.3 N after the dead zone; no inverse, the exact "
+         "inverse, widths adapted from 0 (K = 0.5/s), and the exact inverse with the dead "
+         "zone adapted")
+    no, ba = bl.run("no inverse"), bl.run("adapted")
+    lines.append(f"backlash: tail |x1| {no.tail:.2g} m without the inverse, "
+                 f"{bl.run('exact').tail:.2g} m with it; widths adapted to "
+                 f"{ba.final['width_right']:.4f} / {ba.final['width_left']:.4f}")
+    m = sc.tracking_map(noise=1e-6)
+    save(plot_tracking_map(m, title="tracking a sinusoidally drifting dead zone"),
+         "compensation_tracking",
+         "our addition (issue 14): RMS error and lag of the b_r estimate against the drift "
+         "frequency (b_r = 0.9 + 0.3 sin), square-wave excitation 0.5 N at 0.05 Hz")
+    for i, law in enumerate(m.laws):
+        noise = ("" if m.noise_rms is None
+                 else f"; constant dead zone with noise {m.noise_rms[i]:.2g}")
+        lines.append(f"tracking ({law}): RMS error "
+                     + ", ".join(f"{e:.3f} at {f:g} Hz" for f, e in zip(m.frequencies, m.rms[i],
+                                                                       strict=True))
+                     + noise)
+    return CompensationReport(case.name, "compensation",
+                              "Beyond the dissertation: saturation, backlash and a drifting "
+                              "dead zone, compensated (issue 14)",
+                              "", [], files, {}, 300.0, False, time.perf_counter() - t0, lines)

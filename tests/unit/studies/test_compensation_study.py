@@ -88,3 +88,11 @@ def test_study_results_are_json_and_bad_input_says_what_to_change(sat):
         sat.run("nope")
     with pytest.raises(CaseFileError, match="frequencies > 0"):
         tracking_map(frequencies=(0.0,))
+
+
+def test_only_test_case_i_gets_the_report_study(tmp_path):
+    from receptance.plots.compensation import compensation_report
+
+    for name in ("case2", "case3", "case4"):
+        assert compensation_report(load_case(name), tmp_path) is None
+    assert not list(tmp_path.iterdir())
