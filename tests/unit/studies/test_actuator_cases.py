@@ -101,8 +101,11 @@ def test_analyze_actuator_prints_harmonic_balance_solutions_of_the_chain(capsys,
 
     sets = ["--set", "plant.backlash.right=[0.3]", "--set", "plant.saturation.upper=[2.0]",
             "--set", "plant.saturation.lower=[-1.5]"]
-    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", "--json", *sets)
+    png = tmp_path / "df.png"
+    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", "--json", *sets,
+                             "--plot", str(png))
     assert code == 0, err
+    assert png.stat().st_size > 10_000
     data = json.loads(out)
     assert data["chain"] == {"dead_zone": [0.5, 0.5], "saturation": [2.0, -1.5],
                              "backlash": [0.3, 0.3]}
@@ -116,10 +119,9 @@ def test_analyze_actuator_prints_harmonic_balance_solutions_of_the_chain(capsys,
         assert complex(lp(c["omega"])) * N == pytest.approx(-1.0, abs=1e-6)
     # without a predictor the actuator sees the delayed loop
     assert case_loop(load_case("case4", ["predictor.kind='none'"])).name == "delayed"
-    png = tmp_path / "df.png"
-    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", *sets, "--plot", str(png))
+    code, out, err = run_cli(capsys, "analyze", "case4", "--actuator", *sets[:2])
     assert code == 0, err
-    assert "predicted limit cycles" in out and png.stat().st_size > 10_000
+    assert "predicted limit cycles" in out and "backlash (0.3, 0.3)" in out
 
 
 @pytest.mark.parametrize(
@@ -147,15 +149,28 @@ def test_analyze_actuator_without_a_nonlinearity(capsys, tmp_path):
     assert code == 2 and "no actuator nonlinearity" in err
 
 
-def test_a_case_with_actuator_keys_gets_the_actuator_study_and_its_figures(tmp_path):
-    from receptance import pipeline
-    from receptance.studies.actuators import analyze_actuator, measure_cycle
-    from receptance.studies.catalogue import list_studies
-    from receptance.studies.runner import run_study
+def test_a_case_with_actuator_keys_gets_the_actuator_study():
+    from receptance.plots.study import get_figure_kind
+    from receptance.studies.catalogue import get_study, list_studies
 
     assert "actuator_chain" not in list_studies(load_case("case4"))
+    case = load_case("case4", ["plant.backlash.right=[0.3]"])
+    study = get_study(case, "actuator_chain")
+    assert [s.changes for s in study.scenarios] == [{}, {"compensation.kind": "none"}]
+    for spec in study.figures:
+        get_figure_kind(spec.kind)
+    off = load_case("case4", ["plant.saturation.upper=[2.0]", "plant.saturation.lower=[-1.5]",
+                              "compensation.kind='none'"])
+    assert len(get_study(off, "actuator_chain").scenarios) == 1
+
+
+@pytest.mark.evals  # two 60 s loops and three figures: 4-7 s on the shared machine
+def test_the_actuator_study_draws_the_predicted_cycle_it_simulates(tmp_path):
+    from receptance import pipeline
+    from receptance.studies.actuators import analyze_actuator, measure_cycle
+    from receptance.studies.runner import run_study
+
     case = load_case("case4", ["plant.backlash.right=[0.3]", "simulation.t_final=60"])
-    assert "actuator_chain" in list_studies(case)
     res = run_study(case, "actuator_chain")
     files = pipeline.draw_study(case, res, tmp_path)
     names = {f.path.name for f in files}
