@@ -88,6 +88,20 @@ def test_bad_mat_input_is_a_case_file_error(tmp_path, extra, plant, words):
         load_case(_case(tmp_path, "case4", plant))
 
 
+def test_changed_file_is_read_again(tmp_path):
+    import os
+
+    sys = load_case("case4").system
+    path = _case(tmp_path, "case4", 'matrices = "model.mat"')
+    scipy.io.savemat(tmp_path / "model.mat", {"M": sys.M, "C": sys.C, "K": sys.K, "B": sys.B})
+    case = load_case(path)
+    assert np.array_equal(case.with_changes({"plant.delay": 0.5}).system.K, sys.K)
+    scipy.io.savemat(tmp_path / "model.mat", {"M": sys.M, "C": sys.C, "K": 2 * sys.K, "B": sys.B})
+    st = os.stat(tmp_path / "model.mat")
+    os.utime(tmp_path / "model.mat", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    assert np.array_equal(load_case(path).system.K, 2 * sys.K)
+
+
 def test_sparse_and_integer_matrices_are_read(tmp_path):
     import scipy.sparse
 

@@ -56,6 +56,27 @@ def split_spec(spec: str, key: str) -> tuple[str, str]:
     return path, var.strip()
 
 
+#: Files read, by (path, modification time, size): a sweep re-validates its case for every
+#: scenario and reads the same file again; a changed file is read afresh.
+_CACHE: dict[tuple[str, int, int], dict[str, Any]] = {}
+_CACHE_FILES = 8
+
+
+def _loadmat(path: Path) -> dict[str, Any]:
+    """:func:`scipy.io.loadmat` of ``path``, cached while the file does not change."""
+    import scipy.io
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    content = _CACHE.get(key)
+    if content is None:
+        content = scipy.io.loadmat(str(path))
+        if len(_CACHE) >= _CACHE_FILES:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = content
+    return content
+
+
 def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
     """Variable ``var`` of the MATLAB file ``path`` as a finite real 2-D read-only array.
 
@@ -79,7 +100,6 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
         No such file, not a readable MATLAB file, no such variable, or a value that is not
         a finite real numeric matrix.
     """
-    import scipy.io
     import scipy.sparse
 
     where = f"key 'plant.{key}'"
@@ -90,7 +110,7 @@ def read_mat_matrix(path: Path, var: str, key: str) -> np.ndarray:
     if not found:
         raise CaseFileError(f"{where}: no file {path}")
     try:
-        content = scipy.io.loadmat(str(path))
+        content = _loadmat(path)
     except NotImplementedError:  # scipy's message for a v7.3 (HDF5) file
         raise CaseFileError(
             f"{where}: {path} is a MATLAB v7.3 (HDF5) file; save it with "
