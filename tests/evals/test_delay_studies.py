@@ -150,3 +150,16 @@ def test_receptance_run_draws_the_delay_and_disturbance_studies_in_full_runs(tmp
     quick = run_cases([path], tmp_path / "quick", quick=True, progress=False, workers=1)
     assert "delay_disturbance" not in quick.cases[0].studies
     assert robustness_study(load_case("case2"), tmp_path / "c2") is None
+
+
+def test_feedforward_of_omega_helps_slow_disturbances_and_hurts_the_mid_band():
+    """docs/disturbance.md's outcome: on Test case I the observer's feed-forward lowers the
+    rejection ratio below 1 / (6 tau) and raises it in the mid band; with the dead zone it
+    takes the UIO's estimates away (they collapse) and cancels a constant disturbance."""
+    r = sdi.feedforward_rejection("case1", [0.005, 0.093], (0.0,), t_final=300.0)
+    without, ff = r.ratio
+    assert ff[0] < 0.3 * without[0]
+    assert ff[1] > 1.5 * without[1]
+    a, b = sdi.feedforward_bias("case1", [0.0, 0.4], 0.0)
+    assert abs(a.right[0, 0] - 0.9) < 1e-3 and abs(a.left[0, 0] - 0.75) < 1e-3
+    assert np.all(b.right[:, 0] < 0.1) and np.all(b.left[:, 0] < 0.1)
