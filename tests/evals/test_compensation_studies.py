@@ -80,3 +80,24 @@ def test_the_report_study_draws_the_three_figures(tmp_path):
     assert all(f.path.stat().st_size > 10_000 for f in r.figures)
     assert any("1.73" in line for line in r.findings())
     assert compensation_report(load_case("case2"), tmp_path) is None
+
+
+def test_saturation_study_on_the_unstable_test_case_iv():
+    """The second case: Test case IV (flutter) behind a +-1 pdl actuator, break points
+    started above the truth (0.8, true 0.5): unhandled the estimates run away and the loop
+    is lost; handled (fixed or adapted from +-3) it is stabilised and the limits found."""
+    c = load_case("case4", ["compensation.initial_right=[0.8]", "compensation.initial_left=[0.8]"])
+    s = saturation_study(c, limits=(1.0, -1.0), dead_zone=(0.5, 0.5), start=(3.0, -3.0),
+                         t_final=150.0, settle=120.0)
+    assert s.case == "case4"
+    un = s.run("unhandled")
+    assert un.final["right"] > 1e3 and un.tail > 1e2
+    for label in ("fixed", "adapted"):
+        r = s.run(label)
+        assert r.final["right"] == pytest.approx(0.5, abs=1e-4), label
+        assert r.final["left"] == pytest.approx(0.5, abs=1e-4), label
+        assert r.tail < 1e-6, label
+    ad = s.run("adapted")
+    assert ad.final["upper"] == pytest.approx(1.0, abs=1e-4)
+    assert ad.final["lower"] == pytest.approx(-1.0, abs=1e-4)
+    assert ad.final["upper"] >= 1.0 and ad.final["lower"] <= -1.0  # from above

@@ -26,7 +26,7 @@ from receptance.control.controller import Controller
 from receptance.control.nonlinear.actuators import DeadZoneSchedule
 from receptance.errors import CaseFileError
 from receptance.simulation.result import Result
-from receptance.simulation.simulate import TruePlant, simulate
+from receptance.simulation.simulate import NoiseSpec, TruePlant, simulate
 from receptance.studies.build import build_controller
 from receptance.studies.cases import Case, load_case
 
@@ -217,7 +217,7 @@ def saturation_study(
     CompensationStudy
     """
     c = _case(case, [])
-    name = case if isinstance(case, str) else "case"
+    name = c.name
     up, lo = float(limits[0]), float(limits[1])
     runs = []
     plant = TruePlant(c.system, c.delay, [dead_zone[0]] * c.m, [dead_zone[1]] * c.m,
@@ -317,6 +317,9 @@ class TrackingMap:
         The drift's amplitude (right) [input units].
     t_from : float
         Start of the measured window [s].
+    noise_rms : ndarray, shape (L,) or None
+        With ``noise`` given: RMS error of the right estimate on the constant dead zone
+        (the drift's mean) with that sensor noise, the price of following.
     """
 
     case: str
@@ -329,6 +332,7 @@ class TrackingMap:
     gain_ratio: np.ndarray
     amplitude: float
     t_from: float
+    noise_rms: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values.
@@ -343,7 +347,8 @@ class TrackingMap:
                 "lag": [[None if not np.isfinite(x) else float(x) for x in row]
                         for row in self.lag],
                 "gain_ratio": self.gain_ratio.tolist(), "amplitude": self.amplitude,
-                "t_from": self.t_from}
+                "t_from": self.t_from,
+                "noise_rms": None if self.noise_rms is None else self.noise_rms.tolist()}
 
 
 def _harmonic(t: np.ndarray, y: np.ndarray, f: float) -> complex:
@@ -365,6 +370,7 @@ def tracking_map(
     excitation: tuple[float, float] = (0.5, 0.05),
     t_final: float = 300.0,
     t_from: float = 150.0,
+    noise: float | None = None,
     engine: str = "auto",
     record_every: float = 0.1,
 ) -> TrackingMap:
@@ -388,6 +394,9 @@ def tracking_map(
         The square wave added to ``v``.
     t_final, t_from : float
         Simulated time and the start of the measured window [s].
+    noise : float, optional
+        Sensor-noise power (hold 0.01 s, seed 0): one more run per law on the constant dead
+        zone ``mean`` (:attr:`TrackingMap.noise_rms`).
     engine : str
     record_every : float
 
@@ -403,6 +412,7 @@ def tracking_map(
     rms = np.full((len(laws), f.size), np.nan)
     rms_l, lag, ratio = rms.copy(), rms.copy(), rms.copy()
     names = []
+    steady = np.full(len(laws), np.nan)
     for i, lam in enumerate(laws):
         changes = [exc] + ([] if lam is None else [f"compensation.forgetting={float(lam)!r}"])
         names.append("default" if lam is None else f"lambda={float(lam):g}")
@@ -423,6 +433,16 @@ def tracking_map(
             if ratio[i, j] > 0.1:
                 dphi = np.angle(ct) - np.angle(ce)
                 lag[i, j] = float(np.mod(dphi, 2 * np.pi) / (2 * np.pi * f[j]))
+        if noise is not None:
+            s = c.simulation
+            plant = TruePlant(c.system, c.delay, [mean[0]] * c.m, [mean[1]] * c.m)
+            r = simulate(plant, build_controller(c), t_final=t_final, h=s.step, x0=s.x0,
+                         xdot0=s.xdot0, record_every=record_every,
+                         noise=NoiseSpec(float(noise), 0.01, seed=0),
+                         engine=engine)  # type: ignore[arg-type]
+            tail = r.t > t_from
+            steady[i] = float(np.sqrt(np.mean((r.right[tail, 0, 0] - mean[0]) ** 2)))
     return TrackingMap(case, f, names, [None if x is None else float(x) for x in laws], rms,
-                       rms_l, lag, ratio, float(amplitude[0]), t_from)
+                       rms_l, lag, ratio, float(amplitude[0]), t_from,
+                       None if noise is None else steady)
 
