@@ -227,6 +227,7 @@ def test_a_loop_that_fails_to_compile_falls_back_or_is_a_clear_error(monkeypatch
         _run_case(case, "compiled", 1.0)
 
 
+@pytest.mark.evals  # end to end: a numba compile from an empty cache (full suite only)
 def test_auto_compiles_only_when_worth_it(sys1, tmp_path, monkeypatch):
     from receptance.control import codegen
 

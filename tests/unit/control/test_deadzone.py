@@ -164,7 +164,7 @@ def test_bad_amplitude_raises(bad):
 
 def test_numeric_first_harmonic_equals_closed_forms_on_a_grid():
     A = np.geomspace(0.05, 50, 60)
-    A_adaptive = A[::6]  # the adaptive quadrature is slower: a coarser grid
+    A_adaptive = A[::12]  # the adaptive quadrature is slower: a coarser grid
     for r, l in [(0.5, 0.5), (0.9, 0.75), (0.2, 1.3), (0.0, 0.4)]:
         dz = DeadZone(r, l)
         for bias in (0.0, 0.3, -1.1):

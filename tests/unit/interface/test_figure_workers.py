@@ -29,6 +29,7 @@ def _two_studies(monkeypatch):
         st for st in real(case) if st.name in ("no_compensation", "no_predictor")])
 
 
+@pytest.mark.evals  # end to end: whole pipeline runs (full suite only)
 def test_workers_draw_the_same_figures(tmp_path):
     case = _case(tmp_path)
     here = pipeline.run_cases([case], tmp_path / "one", quick=True, progress=False, workers=1)
@@ -71,6 +72,7 @@ def _stamps(run):
     return {p.name: p.stat().st_mtime_ns for p in run.figures}
 
 
+@pytest.mark.evals  # end to end: whole pipeline runs (full suite only)
 def test_a_figure_drawn_from_the_same_input_is_not_drawn_again(tmp_path, monkeypatch):
     case, out = _case(tmp_path), tmp_path / "o"
     first = pipeline.run_cases([case], out, quick=True, progress=False, workers=1)

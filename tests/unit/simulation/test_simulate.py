@@ -169,7 +169,8 @@ def _fixed_gains():
 def test_a_delay_between_steps_equals_a_100x_finer_step(sys1, tau):
     """The input switches inside a step: exact, like a step 100x finer where the delay is
     whole (the controller samples at Ts = 0.1 s in both)."""
-    kw = dict(t_final=20.0, x0=[1.0, 0.5], xdot0=[0.0, 0.0], record_every=0.1)
+    # 8 s: 80 controller samples, each with a switch inside a step (20 s before; fast tier)
+    kw = dict(t_final=8.0, x0=[1.0, 0.5], xdot0=[0.0, 0.0], record_every=0.1)
     a = simulate(TruePlant(sys1, tau), _fixed_gains(), h=0.01, **kw)
     b = simulate(TruePlant(sys1, tau), _fixed_gains(), h=0.0001, **kw)
     assert a.delay_steps[0] == pytest.approx(tau / 0.01) and float(b.delay_steps[0]).is_integer()

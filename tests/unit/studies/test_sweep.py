@@ -130,6 +130,7 @@ def _same_tables(a: dict, b: dict, skip=("batch",)) -> None:
         assert np.array_equal(a[k], b[k], equal_nan=True), k
 
 
+@pytest.mark.evals  # end to end: worker processes / a killed subprocess (full suite only)
 def test_processes_match_this_process(case3_linear, tmp_path):
     a = run_sweep(case3_linear, grid=GRID, out=tmp_path / "a.csv", progress=False, batch_size=5)
     b = run_sweep(case3_linear, grid=GRID, out=tmp_path / "b.csv", progress=False, batch_size=5,
@@ -144,6 +145,7 @@ def test_processes_match_this_process(case3_linear, tmp_path):
     assert s["scenarios"] == 18 and s["runner"] == "2 processes"
 
 
+@pytest.mark.evals  # end to end: worker processes / a killed subprocess (full suite only)
 def test_dask_local_cluster_matches_processes(case3_linear, tmp_path):
     a = run_sweep(case3_linear, grid=GRID, out=tmp_path / "p.csv", progress=False, batch_size=4,
                   workers=2)
@@ -177,6 +179,7 @@ run_sweep(case, grid={grid!r}, out=sys.argv[1], progress=False, batch_size=3,
 """
 
 
+@pytest.mark.evals  # end to end: worker processes / a killed subprocess (full suite only)
 def test_interrupted_sweep_resumes_without_loss_or_repeats(case3_linear, tmp_path):
     from receptance.studies.sweep.evaluate import TheoryEvaluator
 

@@ -298,6 +298,7 @@ def test_bad_values_anywhere_fail_before_the_first_row(case3, tmp_path):
 
 
 # ------------------------------------------------------------------ two writers, kills
+@pytest.mark.evals  # end to end: killed processes (full suite only)
 def test_a_second_writer_is_refused_and_a_dead_writers_lock_is_taken(
     case3, fresh, tmp_path, gated
 ):
@@ -327,6 +328,7 @@ def test_a_second_writer_is_refused_and_a_dead_writers_lock_is_taken(
     _equal_to_fresh(out, fresh)
 
 
+@pytest.mark.evals  # end to end: killed processes (full suite only)
 def test_kill_9_of_the_parent_leaves_no_worker(fresh, case3, tmp_path, gated):
     out = tmp_path / "parent.csv"
     g = gated(out, limit=1, workers=2)
@@ -344,6 +346,7 @@ def test_kill_9_of_the_parent_leaves_no_worker(fresh, case3, tmp_path, gated):
     _equal_to_fresh(out, fresh)
 
 
+@pytest.mark.evals  # end to end: killed processes (full suite only)
 def test_kill_of_one_worker_fails_clearly_and_resume_completes(fresh, case3, tmp_path, gated):
     out = tmp_path / "worker.csv"
     g = gated(out, limit=1, workers=2)
