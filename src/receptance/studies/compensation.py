@@ -8,6 +8,8 @@ forgetting-factor tracking law) on and off, through :func:`~receptance.simulatio
 
 - :func:`saturation_study` -- unhandled, limits fixed at the truth, limits adapted from above;
 - :func:`backlash_study` -- no inverse, the exact inverse, widths adapted from zero;
+- :func:`saturation_sweep` -- the same over the actuator's limit (one batch per controller:
+  the plant's limit differs per scenario);
 - :func:`tracking_map` -- RMS error and lag of the break-point estimates against the drift
   frequency of a sinusoidal dead zone, for the dissertation's law and forgetting factors.
 
@@ -33,9 +35,11 @@ from receptance.studies.cases import Case, load_case
 __all__ = [
     "CompensationRun",
     "CompensationStudy",
+    "SaturationSweep",
     "TrackingMap",
     "backlash_study",
     "saturation_study",
+    "saturation_sweep",
     "tracking_map",
 ]
 
@@ -232,6 +236,100 @@ def saturation_study(
         runs += _runs(r, ctl, [label], settle)
     truth = {"right": dead_zone[0], "left": dead_zone[1], "upper": up, "lower": lo}
     return CompensationStudy("saturation", name, truth, settle, runs)
+
+
+@dataclass(frozen=True)
+class SaturationSweep:
+    """Unhandled against handled loops over the actuator's (symmetric) limit.
+
+    Attributes
+    ----------
+    case : str
+    limits : ndarray, shape (S,)
+        The true actuator's limits ``+-s`` [input units].
+    labels : list of str
+        ``"unhandled"``, ``"adapted"``.
+    tail : ndarray, shape (2, S)
+        ``max |x1|`` after ``settle``.
+    right : ndarray, shape (2, S)
+        Final right break-point estimate (true: ``dead_zone[0]``).
+    upper : ndarray, shape (S,)
+        Final adapted upper limit of the handled runs.
+    settle : float
+    """
+
+    case: str
+    limits: np.ndarray
+    labels: list[str]
+    tail: np.ndarray
+    right: np.ndarray
+    upper: np.ndarray
+    settle: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values.
+
+        Returns
+        -------
+        dict
+        """
+        return {"case": self.case, "limits": self.limits.tolist(), "labels": self.labels,
+                "tail": self.tail.tolist(), "right": self.right.tolist(),
+                "upper": self.upper.tolist(), "settle": self.settle}
+
+
+def saturation_sweep(
+    case: Case | str = "case1",
+    limits: Any = (0.1, 0.15, 0.3, 0.6),
+    *,
+    dead_zone: tuple[float, float] = (0.9, 0.75),
+    start: float = 1.0,
+    gain: float = 1.0,
+    t_final: float = 300.0,
+    settle: float = 240.0,
+    engine: str = "auto",
+) -> SaturationSweep:
+    """Unhandled against handled (limits adapted from ``+-start``) over the true limit.
+
+    Each controller runs once, the limits side by side in one batch (the true plant's
+    saturation is per scenario; the controller's start and gain are the same for all).
+
+    Parameters
+    ----------
+    case : Case or str
+        Default Test case I.
+    limits : sequence of float
+        True symmetric limits ``s > 0`` (the actuator saturates at ``+-s``).
+    dead_zone : (right, left)
+    start : float
+        Initial limits ``+-start`` of the handled runs (at or above every ``s``).
+    gain : float
+        Adaptation gain of the limits [1/s].
+    t_final, settle : float
+    engine : str
+
+    Returns
+    -------
+    SaturationSweep
+    """
+    c = _case(case, [])
+    s = np.atleast_1d(np.asarray(limits, dtype=float))
+    if s.ndim != 1 or s.size == 0 or np.any(~(s > 0)) or np.any(s > start):
+        raise CaseFileError("saturation_sweep: give limits > 0 and at most start "
+                            f"({start:g}), got {s.tolist()}")
+    B = s.size
+    plant = TruePlant(c.system, c.delay, np.full((B, c.m), dead_zone[0]),
+                      np.full((B, c.m), dead_zone[1]),
+                      saturation=(np.repeat(s[:, None], c.m, 1), np.repeat(-s[:, None], c.m, 1)))
+    tail, right, upper = np.empty((2, B)), np.empty((2, B)), np.empty(B)
+    for i, (u0, g) in enumerate(((_NONE, 0.0), (float(start), gain))):
+        ctl = _controller(c, saturation=SaturationHandling([u0] * c.m, [-u0] * c.m, gain=g))
+        r = _simulate(c, plant, ctl, B, t_final, engine, 0.1)
+        for run, b in zip(_runs(r, ctl, [f"{x:g}" for x in s], settle), range(B), strict=True):
+            tail[i, b], right[i, b] = run.tail, run.final["right"]
+            if i == 1:
+                upper[b] = run.final["upper"]
+    return SaturationSweep(c.name, s, ["unhandled", "adapted"], tail, right, upper, settle)
 
 
 def backlash_study(

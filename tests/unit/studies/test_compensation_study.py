@@ -12,7 +12,12 @@ import pytest
 from receptance.errors import CaseFileError
 from receptance.studies.build import build_controller
 from receptance.studies.cases import load_case
-from receptance.studies.compensation import backlash_study, saturation_study, tracking_map
+from receptance.studies.compensation import (
+    backlash_study,
+    saturation_study,
+    saturation_sweep,
+    tracking_map,
+)
 
 
 @pytest.fixture(scope="module")
@@ -96,3 +101,17 @@ def test_only_test_case_i_gets_the_report_study(tmp_path):
     for name in ("case2", "case3", "case4"):
         assert compensation_report(load_case(name), tmp_path) is None
     assert not list(tmp_path.iterdir())
+
+
+def test_saturation_sweep_over_the_limit_in_one_batch_per_controller():
+    """The handled limits reach every clipping actuator's limit from above; unhandled, the
+    tighter the limit the further the estimate runs above the truth."""
+    w = saturation_sweep(limits=(0.1, 0.15, 0.6), t_final=40.0, settle=30.0)
+    np.testing.assert_allclose(w.upper[:2], [0.1, 0.15], atol=1e-6)
+    assert np.all(w.upper >= w.limits - 1e-12)
+    un, ad = w.right
+    assert un[0] > un[1] > un[2] > 0.9
+    assert np.all(ad < un)
+    json.dumps(w.to_dict())
+    with pytest.raises(CaseFileError, match="at most start"):
+        saturation_sweep(limits=(2.0,))
