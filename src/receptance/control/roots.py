@@ -130,6 +130,8 @@ def delayed_loop_roots(
     G = as_matrix(G, "G", (system.m, system.n))
     if not np.isfinite(delay) or delay < 0:
         raise DesignError(f"delay must be finite and >= 0, got {delay}")
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise DesignError(f"count must be a whole number >= 1 (how many roots), got {count!r}")
     if delay == 0:
         poles = closed_loop_poles(system, F, G)
         roots = []

@@ -127,3 +127,12 @@ def test_design_of_a_single_dof_case_reports_its_delayed_roots(tmp_path):
                               re=(min(r.s.real for r in found) - 1.0, 40.0),
                               im=max(abs(r.s.imag) for r in found) + 20)
     _assert_rightmost(found, true, 6)
+
+
+@pytest.mark.parametrize("count", [0, -1, 2.5, True])
+def test_a_count_that_is_not_a_positive_whole_number_is_refused(count):
+    from receptance.errors import DesignError
+
+    system = SecondOrderSystem([[1.0]], [[0.1]], [[4.0]], [[1.0]])
+    with pytest.raises(DesignError, match="count must be a whole number"):
+        delayed_loop_roots(system, [[-1.0]], [[-1.0]], 0.3, count=count)
