@@ -637,6 +637,12 @@ def run(
     out: Annotated[str, typer.Option(help="Output folder.")] = "receptance-results",
     quick: Annotated[bool, typer.Option(help="Shorter horizons, for a fast look.")] = False,
     svg: Annotated[bool, typer.Option(help="Also write every figure as SVG.")] = False,
+    beyond: Annotated[
+        bool,
+        typer.Option(help="Also the studies beyond the dissertation: delay robustness maps, "
+                     "input disturbances, compensated saturation/backlash (minutes; not "
+                     "with --quick)."),
+    ] = False,
     set_: SetOption = None,
 ) -> None:
     """Run every study of the test cases (or your cases): figures, report.html, summary.json."""
@@ -646,7 +652,8 @@ def run(
     specs = _guard(lambda: [load_case(c, set_ or []) for c in (cases_ or builtin_names())])
     summary = _guard(
         lambda: run_cases(
-            specs, out, quick=quick, progress=True, formats=("png", "svg") if svg else ("png",)
+            specs, out, quick=quick, progress=True,
+            formats=("png", "svg") if svg else ("png",), beyond=beyond,
         )
     )
     for err in summary.errors:

@@ -630,6 +630,7 @@ def run_cases(
     progress: bool = True,
     formats: tuple[str, ...] = ("png",),
     workers: int | None = None,
+    beyond: bool = False,
 ) -> RunSummary:
     """Run every study of every case; write figures, ``report.html`` and ``summary.json``.
 
@@ -649,6 +650,11 @@ def run_cases(
     workers : int, optional
         Processes drawing the figures while the next studies simulate (default
         :func:`figure_workers`); 1 draws them in this process, after each study.
+    beyond : bool
+        Also run the studies beyond the dissertation where a case admits them: the delay
+        robustness maps and input disturbances (one-input cases with a delay and a
+        predictor) and the compensated saturation/backlash loops (Test case I). They take
+        minutes, so they are opt-in; never in a quick run.
 
     Returns
     -------
@@ -729,7 +735,7 @@ def run_cases(
                     pending.append((case_errors, results, st.name, res, drawn))
                 if bar is not None:
                     bar.advance(task)
-            if not quick:  # issue 15's delay maps and input disturbances (full runs only)
+            if beyond and not quick:  # delay maps, input disturbances (opt-in)
                 from receptance.plots.delay import robustness_study
 
                 try:

@@ -123,7 +123,7 @@ def test_a_sweep_over_the_delay_keys_classifies_as_the_study(tmp_path):
 
 
 def test_receptance_run_draws_the_delay_and_disturbance_studies_in_full_runs(tmp_path):
-    """A full run of a one-input case with a delay carries the maps, the rejection and the
+    """A full run with beyond=True of a one-input case with a delay carries the maps, the rejection and the
     bias figures with computed findings (the exact row agrees with the simulated one); a
     quick run leaves them out; a two-input case gets none (the theory is for m = 1)."""
     import json
@@ -134,7 +134,9 @@ def test_receptance_run_draws_the_delay_and_disturbance_studies_in_full_runs(tmp
     from tests.unit.studies.test_study_units import _user_case
 
     path = _user_case(tmp_path, t_final=20.0)
-    full = run_cases([path], tmp_path / "full", progress=False, workers=1)
+    plain = run_cases([path], tmp_path / "plain", progress=False, workers=1)
+    assert "delay_disturbance" not in plain.cases[0].studies  # opt-in: beyond=True
+    full = run_cases([path], tmp_path / "full", progress=False, workers=1, beyond=True)
     assert not full.errors
     rob = full.cases[0].studies["delay_disturbance"]
     keys = {f.key for f in rob.figures}
@@ -147,7 +149,8 @@ def test_receptance_run_draws_the_delay_and_disturbance_studies_in_full_runs(tmp
     data = json.loads(full.summary.read_text(encoding="utf-8"))
     (case,) = data["cases"].values()
     assert case["studies"]["delay_disturbance"]["findings"] == rob.findings()
-    quick = run_cases([path], tmp_path / "quick", quick=True, progress=False, workers=1)
+    quick = run_cases([path], tmp_path / "quick", quick=True, progress=False, workers=1,
+                      beyond=True)
     assert "delay_disturbance" not in quick.cases[0].studies
     assert robustness_study(load_case("case2"), tmp_path / "c2") is None
 
