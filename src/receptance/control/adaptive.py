@@ -753,11 +753,21 @@ class _Compensation:
                 f"the {self.label} adaptation gain must be >= 0 (0: fixed), one value or one "
                 f"per input (m = {self.m}); got {np.asarray(gain).tolist()}"
             )
+        for k, a in initial.items():
+            if a.ndim > 2:
+                raise DesignError(f"the {self.label} {k} values must have shape ({self.m},) "
+                                  f"or (batch, {self.m}) (one row per scenario); got {a.shape}")
+        rows = {a.shape[0] for a in initial.values() if a.ndim == 2} - {1}
+        if len(rows) > 1:
+            raise DesignError(
+                f"the {self.label} starting values give different numbers of scenarios "
+                f"{sorted(rows)}: give each one row per scenario (the same batch) or one vector")
         self.gain = g
         self._init = initial
         self.step_gain = np.zeros(self.m)
         self.history = 1
-        self.reset(1)
+        # per-scenario (batch, m) starting values: the batch they give (as the estimators)
+        self.reset(_rows(*initial.values()))
 
     @property
     def adaptive(self) -> bool:
@@ -819,7 +829,10 @@ class SaturationHandling(_Compensation):
     Parameters
     ----------
     upper, lower : array_like, shape (m,) or (batch, m)
-        Signed limits ``lower < 0 < upper`` (``+-inf``: none on that side).
+        Signed limits ``lower < 0 < upper`` (``+-inf``: none on that side). A
+        ``(batch, m)`` array gives each scenario its own (starting) limits: the controller
+        and the simulation then run that batch (a vector is shared by every scenario; the
+        C export takes one scenario).
     gain : float or array_like, shape (m,)
         Adaptation gain ``K >= 0`` [1/s] (0: fixed limits).
     """
@@ -937,7 +950,10 @@ class BacklashInverse(_Compensation):
     Parameters
     ----------
     right, left : array_like, shape (m,) or (batch, m)
-        Widths ``c_r, c_l >= 0`` (initial estimates when adapting).
+        Widths ``c_r, c_l >= 0`` (initial estimates when adapting). A ``(batch, m)``
+        array gives each scenario its own (starting) widths: the controller and the
+        simulation then run that batch (a vector is shared by every scenario; the C export
+        takes one scenario).
     gain : float or array_like, shape (m,)
         Adaptation gain ``K >= 0`` [1/s] (0: fixed widths).
     """

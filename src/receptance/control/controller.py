@@ -209,7 +209,9 @@ class Controller:
         self.compiled = True if compiled is None else bool(compiled)
         self._pack: Any = None
         self._program: Any = None
-        self.reset(1 if estimator is None else estimator.right.shape[0])
+        # the batch of per-scenario (batch, m) starting values (estimator, compensation)
+        rows = [] if estimator is None else [estimator.right.shape[0]]
+        self.reset(max(rows + [b.oldest().shape[0] for b in self._compensation()], default=1))
 
     # ---------------------------------------------------------------- runtime
     def reset(self, batch: int = 1) -> None:
