@@ -160,13 +160,14 @@ def test_theory_analyses_the_predictor_the_controller_runs(tmp_path, predictor):
 
 def test_report_model_table_is_the_controllers_model(tmp_path):
     case = _case3_frf(tmp_path, [])
-    md = rc.case_summary(case)["model"]
+    summary = rc.case_summary(case)
+    md = summary["model"]
     np.testing.assert_allclose(md["K"], case.controller_model.K)
     np.testing.assert_allclose(md["true_plant"]["K"], case.system.K)
     assert "plant.frf" in md["source"]
     from receptance.pipeline import _case_tables
 
-    table = _case_tables(rc.case_summary(case))[0]
+    table = _case_tables(summary)[0]
     labels = [row[0] for row in table.rows]
     assert labels[0] == "source" and any(lb.startswith("true plant K") for lb in labels)
 

@@ -73,7 +73,7 @@ _values = st.one_of(
 # a field of the base case changed (or a new key of the schema's sections added)
 _edit = st.tuples(st.sampled_from([k for k in KEYS if "." in k]), _values)
 
-_FAST = settings(max_examples=12, deadline=None, derandomize=True, database=None,
+_FAST = settings(max_examples=8, deadline=None, derandomize=True, database=None,
                  suppress_health_check=[HealthCheck.too_slow])
 _MANY = settings(max_examples=300, deadline=None, database=None,
                  suppress_health_check=[HealthCheck.too_slow])

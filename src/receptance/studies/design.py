@@ -4,6 +4,7 @@ filter, the delayed-loop roots (:func:`design_case`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,6 +120,9 @@ def realised_delay(case: Case, step: float) -> float:
         ``round(delay / step) * step`` [s] (the delay itself when it is a multiple).
     """
     tau = float(case.delay)
+    if not math.isfinite(tau / step):
+        raise CaseFileError(f"plant.delay = {tau:.6g} s is beyond any count of {step:g} s steps "
+                            "(the ratio overflows); give a realistic delay")
     steps = round(tau / step)
     if abs(tau / step - steps) < 1e-9 * max(1.0, abs(tau / step)):
         return tau
