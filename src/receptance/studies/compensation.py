@@ -195,7 +195,8 @@ def saturation_study(
 
     Runs ``"unhandled"`` (no clipping in the controller: the UIO reads the clipping as dead
     zone), ``"fixed"`` (limits fixed at the truth) and ``"adapted"`` (limits adapted from
-    ``start`` with ``gain``), one scenario each (the gain is per input, not per scenario).
+    ``start`` with ``gain``); the first two share one batch (the limits per scenario;
+    the gain is per input, not per scenario, so the adapted run is a second simulation).
 
     Parameters
     ----------
@@ -226,14 +227,13 @@ def saturation_study(
     runs = []
     plant = TruePlant(c.system, c.delay, [dead_zone[0]] * c.m, [dead_zone[1]] * c.m,
                       saturation=([up] * c.m, [lo] * c.m))
-    # one scenario per run: SaturationHandling takes (batch, m) limits in its docstring but
-    # resets to one scenario when built (control/adaptive.py `_setup`), so no batch here
-    for label, u0, l0, g in (("unhandled", _NONE, -_NONE, 0.0),
-                             ("fixed", up, lo, 0.0),
-                             ("adapted", start[0], start[1], gain)):
-        ctl = _controller(c, saturation=SaturationHandling([u0] * c.m, [l0] * c.m, gain=g))
-        r = _simulate(c, plant, ctl, 1, t_final, engine, record_every)
-        runs += _runs(r, ctl, [label], settle)
+    # one batch per gain (the gain is per input): the limits are per scenario, one row each
+    for group, g in (((("unhandled", _NONE, -_NONE), ("fixed", up, lo)), 0.0),
+                     ((("adapted", start[0], start[1]),), gain)):
+        ctl = _controller(c, saturation=SaturationHandling(
+            [[u0] * c.m for _, u0, _ in group], [[l0] * c.m for *_, l0 in group], gain=g))
+        r = _simulate(c, plant, ctl, len(group), t_final, engine, record_every)
+        runs += _runs(r, ctl, [label for label, *_ in group], settle)
     truth = {"right": dead_zone[0], "left": dead_zone[1], "upper": up, "lower": lo}
     return CompensationStudy("saturation", name, truth, settle, runs)
 
@@ -348,7 +348,8 @@ def backlash_study(
     With the dead zone known to the controller: ``"no inverse"`` (zero widths: the no-op),
     ``"exact"`` (the inverse with the true widths), ``"adapted"`` (widths adapted from zero
     with ``gain``); and ``"exact, dead zone adapted"`` (the true widths, the break points
-    adapted by the case's UIO from its initial values). One scenario each.
+    adapted by the case's UIO from its initial values). The first two share one batch
+    (the widths per scenario); the others differ in gain or case changes, one simulation each.
 
     Parameters
     ----------
@@ -377,14 +378,16 @@ def backlash_study(
     c = _case(case, [])
     plant = TruePlant(c.system, c.delay, [dead_zone[0]] * c.m, [dead_zone[1]] * c.m,
                       backlash=([cr] * c.m, [cl] * c.m))
-    for label, changes, r0, l0, g in (
-            ("no inverse", known, 0.0, 0.0, 0.0), ("exact", known, cr, cl, 0.0),
-            ("adapted", known, 0.0, 0.0, gain),
-            ("exact, dead zone adapted", [], cr, cl, 0.0)):
+    # one batch per controller (case changes and gain): the widths are per scenario
+    for group, changes, g in (
+            ((("no inverse", 0.0, 0.0), ("exact", cr, cl)), known, 0.0),
+            ((("adapted", 0.0, 0.0),), known, gain),
+            ((("exact, dead zone adapted", cr, cl),), [], 0.0)):
         c = _case(case, list(changes))
-        ctl = _controller(c, backlash=BacklashInverse([r0] * c.m, [l0] * c.m, gain=g))
-        r = _simulate(c, plant, ctl, 1, t_final, engine, record_every)
-        runs += _runs(r, ctl, [label], settle)
+        ctl = _controller(c, backlash=BacklashInverse(
+            [[r0] * c.m for _, r0, _ in group], [[l0] * c.m for *_, l0 in group], gain=g))
+        r = _simulate(c, plant, ctl, len(group), t_final, engine, record_every)
+        runs += _runs(r, ctl, [label for label, *_ in group], settle)
     truth = {"right": dead_zone[0], "left": dead_zone[1], "width_right": cr, "width_left": cl}
     return CompensationStudy("backlash", case, truth, settle, runs)
 
