@@ -79,6 +79,7 @@ def test_a_case_without_delay_has_only_the_delay_free_loop_and_no_filter():
     assert v.filter is None and pb.plot_filter(v) is None
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s): the CLI bode writing figures
 def test_bode_command_writes_figures_and_json(capsys, tmp_path):
     code, out, err = _run(capsys, "bode", "case4", "--out", str(tmp_path), "--json", "--svg",
                           "--points", "150", "--figure", "nyquist", "--figure", "filter")

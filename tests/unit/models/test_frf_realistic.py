@@ -161,6 +161,7 @@ def test_cli_options_reject_bad_values(hammer_file, args, message):
     assert message in res.output and "Traceback" not in res.output
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s): the CLI frf with a plot
 def test_cli_band_and_order_are_used(hammer_file, tmp_path):
     res = CliRunner().invoke(
         app, ["frf", str(hammer_file), "--band", "10:990", "--max-order", "40",

@@ -292,6 +292,7 @@ def test_uff58_time_records_read_like_the_arrays(tmp_path, records):
     assert d.quantity == "accelerance"
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s): the CLI frf from time records
 def test_cli_identifies_from_time_records(tmp_path, plant):
     import json
 

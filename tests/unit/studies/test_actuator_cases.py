@@ -96,6 +96,7 @@ def test_a_sweep_over_saturation_and_backlash_runs_as_one_batch(tmp_path):
         assert errs[i] == pytest.approx(ref, rel=1e-12, abs=1e-12)
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s): the CLI analyze --actuator with a plot
 def test_analyze_actuator_prints_harmonic_balance_solutions_of_the_chain(capsys, tmp_path):
     from receptance.studies.actuators import case_chain, case_loop
 

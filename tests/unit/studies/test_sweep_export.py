@@ -127,6 +127,7 @@ def test_plot_rejects_unknown_kinds_and_metrics(grid2):
         _sweep({A: [0.0, 0.1]}, samples=1).plot(kind="map")
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s)
 def test_a_real_sweep_exports_its_grid(tmp_path):
     """End to end: the linear-loop theory evaluator on a 3 x 2 grid of Test case III."""
     from receptance.studies.cases import load_case

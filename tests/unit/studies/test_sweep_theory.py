@@ -53,6 +53,7 @@ def test_boundary_agreement_metric():
     assert boundary_agreement(p, np.array([[1, 1, 0, 1]], bool)) == 2
 
 
+@pytest.mark.evals  # end to end (full suite only; fast tier <= 60 s): 44 simulations; case III's sweep stays in the fast tier
 def test_case1_map_matches_theory(tmp_path):
     case = load_case("case1", LINEAR + ["simulation.t_final=150"])
     grid = [f"{TAU}=-0.2:0.2:11", f"{K}=-0.3:0.3:4"]
