@@ -396,10 +396,12 @@ def test_closed_loop_engines_agree_with_every_compensation_block():
     assert float(ca.state()["saturation.upper"][0, 0]) < 0.6  # the limit adapted
 
 
-def _per_scenario_run(sat, bl, compiled, t_final=6.0):
+def _per_scenario_run(sat, bl, engine, t_final=6.0):
     """Test case I (dead zone -> saturation -> backlash at the actuator) with compensation
     blocks whose starting values are ``sat = (upper, lower)``, ``bl = (right, left)``,
-    one row per scenario; the plant is the same in every scenario."""
+    one row per scenario; the plant is the same in every scenario. ``engine``: "blocks"
+    (the controller's numpy objects called back), "numpy" (the interpreted statements,
+    per scenario or on vectors from 8 scenarios) or "compiled"."""
     from receptance.simulation.simulate import TruePlant, simulate
     from receptance.studies.build import build_controller, controller_period
     from receptance.studies.cases import load_case
@@ -407,40 +409,43 @@ def _per_scenario_run(sat, bl, compiled, t_final=6.0):
 
     case = load_case("case1", ["compensation.forgetting=0.9"])
     s = case.simulation
+    compiled = engine != "blocks"
     base = build_controller(case, compiled=compiled)
     ctl = Controller(base.F, base.G, controller_period(case), predictor=base.predictor,
                      estimator=base.estimator, inverse=base.inverse, compiled=compiled,
                      saturation=SaturationHandling(*sat, gain=1.0),
                      backlash=BacklashInverse(*bl, gain=0.3))
-    batch = max(np.ndim(a) == 2 and len(a) or 1 for a in (*sat, *bl))
+    batch = np.atleast_2d(sat[0]).shape[0]
     assert ctl.saturation.upper.shape[0] == batch  # the blocks start at the rows given
     plant = TruePlant(case.system, case.delay, right=[0.9], left=[0.75],
                       saturation=([0.4], [-0.45]), backlash=([0.1], [0.08]))
     r = simulate(plant, ctl if compiled else Blocks(ctl), t_final=t_final, h=s.step,
                  x0=s.x0, xdot0=s.xdot0, record_every=0.05, batch=batch,
-                 engine="compiled" if compiled else "numpy")
+                 engine="numpy" if engine == "blocks" else engine)
     return r, ctl.state()
 
 
-@pytest.mark.parametrize("compiled", [False, True])
-def test_per_scenario_starting_values_equal_the_scenarios_run_one_by_one(compiled):
-    ups, lows = [[0.6], [0.45], [0.9]], [[-0.5], [-0.7], [-0.46]]
-    rights, lefts = [[0.05], [0.12], [0.0]], [[0.1], [0.02], [0.2]]
-    r, st = _per_scenario_run((ups, lows), (rights, lefts), compiled)
-    assert r.info["kernel"] == ("compiled" if compiled else "interpreted")
-    for b in range(3):
-        one, st1 = _per_scenario_run((ups[b], lows[b]), (rights[b], lefts[b]), compiled)
-        for k in ("x", "xdot", "v", "u_hat", "u_bar", "right", "left", "omega"):
-            x, y = getattr(r, k)[:, b], getattr(one, k)[:, 0]
+@pytest.mark.parametrize("engine, count", [("blocks", 3), ("numpy", 3), ("numpy", 8),
+                                           ("compiled", 3), ("compiled", 8)])
+def test_per_scenario_starting_values_equal_the_scenarios_run_one_by_one(engine, count):
+    k = np.arange(count)[:, None]
+    ups, lows = 0.42 + 0.07 * k, -0.46 - 0.05 * (k % 3)  # at or above the true +0.4 / -0.45
+    rights, lefts = 0.03 * (k % 4), 0.2 - 0.025 * k
+    r, st = _per_scenario_run((ups, lows), (rights, lefts), engine)
+    assert r.info["kernel"] == ("compiled" if engine == "compiled" else "interpreted")
+    for b in range(count):
+        one, st1 = _per_scenario_run((ups[b], lows[b]), (rights[b], lefts[b]), engine)
+        for key in ("x", "xdot", "v", "u_hat", "u_bar", "right", "left", "omega"):
+            x, y = getattr(r, key)[:, b], getattr(one, key)[:, 0]
             scale = max(float(np.max(np.abs(y))), 1e-300)
-            assert np.max(np.abs(x - y)) <= 1e-12 * scale, (k, b)
-        for k in st:
-            if k.startswith(("saturation.", "backlash.")):
-                np.testing.assert_allclose(np.asarray(st[k])[b], np.asarray(st1[k])[0],
-                                           rtol=1e-12, atol=1e-12, err_msg=k)
-    for b in (1, 2):  # the starting values mattered: the scenarios' commands differ
+            assert np.max(np.abs(x - y)) <= 1e-12 * scale, (key, b)
+        for key in st:
+            if key.startswith(("saturation.", "backlash.")):
+                np.testing.assert_allclose(np.asarray(st[key])[b], np.asarray(st1[key])[0],
+                                           rtol=1e-12, atol=1e-12, err_msg=key)
+    for b in range(1, count):  # the starting values mattered: the scenarios' commands differ
         assert np.max(np.abs(r.v[:, b] - r.v[:, 0])) > 1e-3
-    assert np.any(st["saturation.upper"][:, 0] != [0.6, 0.45, 0.9])  # the limits adapted
+    assert np.any(st["saturation.upper"] != ups)  # the limits adapted
 
 
 @pytest.mark.parametrize("make, match", [
