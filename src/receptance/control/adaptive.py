@@ -173,7 +173,7 @@ def _initial(init: np.ndarray, batch: int, name: str) -> np.ndarray:
     if init.ndim == 2 and init.shape[0] not in (1, batch):
         raise SimulationError(
             f"{name} has {init.shape[0]} scenarios but the batch is {batch}; give one row "
-            "per scenario or a single vector"
+            "per scenario or a single vector (the C export takes one scenario: a vector)"
         )
     return np.array(np.broadcast_to(init, (batch, init.shape[-1])), dtype=float)
 

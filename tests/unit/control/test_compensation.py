@@ -460,13 +460,20 @@ def test_per_scenario_starting_values_must_agree_on_the_batch(make, match):
         make()
 
 
-def test_per_scenario_starting_values_and_another_batch_say_so():
+def test_per_scenario_starting_values_and_another_batch_say_so(tmp_path):
+    from receptance.control.export import export
     from receptance.errors import SimulationError
 
     sat = SaturationHandling([[1.0], [2.0], [3.0]], -1.0)
     np.testing.assert_array_equal(sat.upper[:, 0], [1.0, 2.0, 3.0])
     with pytest.raises(SimulationError, match="3 scenarios but the batch is 2"):
         sat.reset(2)
+    ctl = _compensated(True)
+    ctl = Controller(ctl.F, ctl.G, ctl.Ts, predictor=ctl.predictor, estimator=ctl.estimator,
+                     backlash=BacklashInverse([[0.1], [0.2]], [0.1]))
+    assert ctl.batch == 2  # the controller starts at the blocks' batch
+    with pytest.raises(SimulationError, match="the C export takes one scenario"):
+        export(ctl, tmp_path, "c")
 
 
 def test_saturation_handling_keeps_the_estimates_and_finds_the_limits():
