@@ -359,7 +359,12 @@ def test_discrete_fsp_smith_property_random_systems(loop):
     out = linear_loop(plant, pred, F, G, l * Ts, steps, x0=xi0[:n], xdot0=xi0[n:])
     phi = DiscreteStateSpace(*filt.ss(), Ts).repeat(2 * n)
     v0 = zero_delay_fsp_loop(plant, plant.zoh(Ts), phi, F, G, steps, xi0)
-    np.testing.assert_allclose(out.v[:, 0], v0, atol=1e-9 * max(1.0, np.max(np.abs(v0))) * gain)
+    # v = F x_f + G xdot_f is a sum whose terms can be far larger than v (large gains on an
+    # unstable plant): its rounding error scales with the terms, not with v (seed 15796: terms
+    # 1.1e4, v 168, the engines differ by 2.4e-6 = 9e-10 of the terms, decaying after step 4)
+    terms = (np.abs(out.x_f[:, 0, :]) @ np.abs(F[0]) + np.abs(out.xdot_f[:, 0, :]) @ np.abs(G[0]))
+    scale = max(1.0, np.max(np.abs(v0)), np.max(terms)) * gain
+    np.testing.assert_allclose(out.v[:, 0], v0, atol=1e-9 * scale)
 
 
 @settings(max_examples=15, deadline=None)
