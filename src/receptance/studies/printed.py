@@ -181,8 +181,8 @@ def compare_printed(case: Case | str | Path, studies: dict[str, StudyResult] | N
         _add(rows, "F (sampled design, Ts = 0.1 s)", ["-40.025", "-3.9307", "-7.0637"],
                    d.F, "E19, E42: -40.0245 rounds to -40.024", "design_gains")
         _add(rows, "G", ["-3.8827", "7.1916", "0.5330"], d.G,
-                   "E19; G1 = -3.882756 rounds to -3.8828: the text truncated it (new, "
-                   "like E43)", "design_gains")
+                   "E19, N1: G1 = -3.882756 rounds to -3.8828: the text truncated it",
+                   "design_gains")
         _add(rows, "phi(z) numerator", ["1", "-1.273", "-0.6766", "1.011"], filt.num,
                    "E41: a = e^-0.5 (0.6065 gives -0.6776)", "design_filter")
         _add(rows, "phi(z) denominator", ["1", "-1.82", "1.104", "-0.2231"], filt.den,
