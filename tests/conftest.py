@@ -64,8 +64,17 @@ def pytest_runtest_setup(item):
 
 def pytest_sessionfinish(session, exitstatus):
     out = os.environ.get("RECEPTANCE_ENGINE_PATHS")
-    if out:
-        Path(out).write_text(json.dumps(_PATHS, indent=0, sort_keys=True))
+    if not out:
+        return
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:  # pytest -n: each worker writes its part, the controller (last) merges them
+        Path(f"{out}.{worker}").write_text(json.dumps(_PATHS))
+        return
+    paths = dict(_PATHS)
+    for part in sorted(Path(out).parent.glob(Path(out).name + ".gw*")):
+        paths.update(json.loads(part.read_text()))
+        part.unlink()
+    Path(out).write_text(json.dumps(paths, indent=0, sort_keys=True))
 
 CASE1 = dict(
     M=np.eye(2),
