@@ -16,7 +16,8 @@ from tests.unit.test_layers import _allowed_upward_imports
 
 LOWER = ("receptance.simulation.result", "receptance.control.nonlinear.limit_cycles",
          "receptance.studies.sweep.run", "receptance.models.frf.modal",
-         "receptance.models.frf.lscf", "receptance.models.frf.identify")
+         "receptance.models.frf.lscf", "receptance.models.frf.identify",
+         "receptance.control.frequency", "receptance.studies.frequency")
 
 
 def _imports_of(module: str, target: str) -> list[tuple[int, bool]]:

@@ -164,6 +164,32 @@ class FrequencyResponse:
         return control.frd(np.moveaxis(self.values, 0, -1), self.omega,
                            dt=0 if self.Ts is None else self.Ts, name=self.name)
 
+    def plot(self, *, channels: Any = None, title: str = "", path: Any = None) -> Any:
+        """Bode diagram: magnitude (log) and unwrapped phase [deg] against omega [rad/s].
+
+        The drawing code is :func:`receptance.plots.bode.plot_bode`, imported here so that
+        importing this module does not import matplotlib.
+
+        Parameters
+        ----------
+        channels : sequence of (i, j), optional
+            0-based channels to draw (default: all).
+        title : str, optional
+        path : path-like, optional
+            Also save the figure there (format from the suffix: ``.png``, ``.svg``, ...).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from receptance.plots.bode import plot_bode
+
+        fig = plot_bode([self], channels=channels, title=title,
+                        ylabel=f"|{self.name}|" + (f" [{self.unit}]" if self.unit else ""))
+        if path is not None:
+            fig.savefig(path)
+        return fig
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: omega, magnitude, unwrapped phase [deg] per channel."""
         mag, ph = self.magnitude(), self.phase()

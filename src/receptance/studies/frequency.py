@@ -90,6 +90,39 @@ class CaseFrequency:
     units: Any = None
     notes: list[str] = field(default_factory=list)
 
+    def plot(self, kind: str = "open_loop", *, path: Any = None, **kwargs: Any) -> Any:
+        """One of the case's frequency figures (what ``receptance bode --figure`` draws).
+
+        The drawing code is :func:`receptance.plots.bode.plot_case_frequency`, imported here
+        so that importing this module does not import matplotlib.
+
+        Parameters
+        ----------
+        kind : str
+            ``"receptance"``, ``"open_loop"``, ``"sensitivity"``, ``"filter"`` or
+            ``"nyquist"`` (the keys of ``receptance.plots.bode.FREQUENCY_FIGURES``).
+        path : path-like, optional
+            Also save the figure there (format from the suffix).
+        **kwargs
+            Passed to the drawer (``title``; ``input_index`` for the loop figures).
+
+        Returns
+        -------
+        matplotlib.figure.Figure or None
+            None for ``"filter"`` without a predictor.
+
+        Raises
+        ------
+        ValueError
+            An unknown kind (the message lists the known ones).
+        """
+        from receptance.plots.bode import plot_case_frequency
+
+        fig = plot_case_frequency(self, kind, **kwargs)
+        if fig is not None and path is not None:
+            fig.savefig(path)
+        return fig
+
     def to_dict(self, *, curves: bool = False) -> dict[str, Any]:
         """JSON-ready: margins and stability per loop; the curves too when ``curves``."""
         out: dict[str, Any] = {

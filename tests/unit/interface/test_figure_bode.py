@@ -72,6 +72,28 @@ def test_the_registered_bode_kinds_draw_the_case_figures(views):
     assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in want.axes]
 
 
+def test_plot_methods_draw_what_the_plot_functions_draw(views, tmp_path):
+    """``CaseFrequency.plot`` and ``FrequencyResponse.plot``: the figures of plots.bode, saved
+    where asked; an unknown kind is refused with the known ones named."""
+    import matplotlib.pyplot as plt
+
+    v = views["case1"]
+    fig = v.plot("sensitivity", path=tmp_path / "st.png")
+    want = pb.plot_case_frequency(v, "sensitivity")
+    assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in want.axes]
+    assert (tmp_path / "st.png").stat().st_size > 5_000
+    with pytest.raises(ValueError, match="open_loop"):
+        v.plot("no such view")
+    H = v.receptance
+    fig = H.plot(channels=[(0, 0)], title="H11", path=tmp_path / "h.svg")
+    mag, phase = fig.axes[0], fig.axes[1]
+    x, y = mag.lines[0].get_data()
+    np.testing.assert_allclose(y, np.abs(H.values[:, 0, 0]))  # the magnitude drawn is |H11|
+    assert mag.get_yscale() == "log" and "deg" in phase.get_ylabel()
+    assert (tmp_path / "h.svg").read_text(encoding="utf-8").lstrip().startswith("<?xml")
+    plt.close("all")
+
+
 def test_a_case_without_delay_has_only_the_delay_free_loop_and_no_filter():
     v = case_frequency(load_case("case1", ["plant.delay=0.0", "predictor.kind='none'"]),
                        points=200)
