@@ -527,6 +527,16 @@ def frf(
         typer.Option("--B", help="Input matrix, rows split by ';' (e.g. '1;0;0'): inputs that "
                      "are not point forces at measured DoFs."),
     ] = None,
+    dofs: Annotated[
+        str | None,
+        typer.Option("--dofs", help="The DoFs measured, e.g. '1,3' (UFF: the model DoF of each "
+                     "point in sorted node order); refused when they miss one the design needs."),
+    ] = None,
+    accept_poor_fit: Annotated[
+        bool,
+        typer.Option("--accept-poor-fit", help="Report a model that leaves more than 10 % of a "
+                     "channel unexplained (a real pole is not modelled) instead of refusing it."),
+    ] = False,
     estimator: Annotated[
         str | None,
         typer.Option("--estimator", help="Time records only: H1 (default) or H2."),
@@ -558,6 +568,11 @@ def frf(
     f_band = _frf_band(band)
     Bm = _frf_matrix(B)
     kw: dict[str, Any] = {} if Bm is None else {"B": Bm}
+    if dofs is not None:
+        try:
+            kw["dofs"] = [int(x) for x in dofs.split(",")]
+        except ValueError:
+            _fail(f"--dofs must be DoF numbers split by ',' (e.g. 1,3), got {dofs!r}")
     for key, value in (("estimator", estimator), ("nperseg", nperseg), ("window", window),
                        ("exponential", exponential)):
         if value is not None:
@@ -581,6 +596,15 @@ def frf(
             _writing(lambda: fig.savefig(target, dpi=110), target, "a --plot figure")  # noqa: B023
             plt.close(fig)
             written.append(target)
+    poor = fit.choices.get("poor_fit")
+    if poor is not None and not accept_poor_fit:
+        _fail(
+            f"the model explains only {100 * (1 - poor['unexplained']):.3g} % of channel "
+            f"{poor['channel']} ({100 * poor['unexplained']:.3g} % left): a real (overdamped) "
+            "pole is not modelled, or modes were rejected as noise or lie outside the band; "
+            "check the fit figure (--plot), try --band or --n-modes, or pass --accept-poor-fit "
+            "to report this model anyway"
+        )
     choices = fit.choices
     for warning in choices.get("warnings", []):
         typer.echo(f"warning: {warning}", err=True)

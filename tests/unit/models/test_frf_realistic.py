@@ -250,8 +250,10 @@ def test_real_poles_are_not_modelled_and_the_fit_says_so(tmp_path):
 
     write_frf_csv(synthetic_frf(sys, 1.0, 60.0, 0.05, noise=0.01, seed=1),
                   tmp_path / "over.csv")
-    res = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv")])
+    # the command line refuses it (test_frf_layout.py) unless told to accept it
+    res = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv"), "--accept-poor-fit"])
     assert res.exit_code == 0 and "warning: the model leaves" in res.output
+    assert CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv")]).exit_code == 2
 
 
 # sdypy-EMA 0.31.0 on benchmarks/bench_frf.py's data (LSCF pol_order_high=60, band 3-997 Hz,

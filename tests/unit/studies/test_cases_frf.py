@@ -91,3 +91,19 @@ def test_design_case_reports_the_gains_the_controller_runs(tmp_path, keep_matric
     if keep_matrices:
         cl = np.array([complex(*p) for p in d["true_plant"]["closed_loop_poles"]])
         np.testing.assert_allclose(cl, closed_loop_poles(true, cd.design.F, cd.design.G))
+
+
+def test_frf_dofs_key_checks_the_layout(tmp_path):
+    # plant.frf_dofs declares the DoFs measured: [1, 2] matches case3's file, [1] does not
+    from receptance.models.frf.identify import read_frf
+
+    path, _ = _case3_with_frf(tmp_path, noise=0.01)
+    plain = load_case(path).measured_model
+    text = path.read_text().replace('frf = "h.csv"\n', 'frf = "h.csv"\nfrf_dofs = [1, 2]\n')
+    path.write_text(text)
+    declared = load_case(path).measured_model
+    np.testing.assert_array_equal(declared.poles, plain.poles)
+    assert read_frf(tmp_path / "h.csv", dofs=[2, 1]).n == 2
+    path.write_text(text.replace("frf_dofs = [1, 2]", "frf_dofs = [1]"))
+    with pytest.raises(CaseFileError, match=r"plant.frf .*dofs \[1\] do not match the file"):
+        _ = load_case(path).measured_model

@@ -404,6 +404,30 @@ _CHANNEL_SHORT = re.compile(r"^H(\d)(\d)(?:\.(re|im|mag|phase))?$", re.IGNORECAS
 _FREQ_COLUMNS = {"freq": None, "frequency": None, "freq_hz": "Hz", "omega": "rad/s"}
 
 
+def _dof_list(dofs: Any, name: str) -> list[int]:
+    """``dofs`` of a reader: distinct positive DoF numbers (1-based)."""
+    try:
+        vals = [float(d) for d in np.atleast_1d(np.asarray(dofs, dtype=float))]
+    except (TypeError, ValueError):
+        raise DataError(f"{name}: dofs must be DoF numbers (1-based), got {dofs!r}") from None
+    if not vals or any(v != int(v) or v < 1 for v in vals) or len(set(vals)) != len(vals):
+        raise DataError(f"{name}: dofs must be distinct whole DoF numbers >= 1, got {dofs!r}")
+    return [int(v) for v in vals]
+
+
+def _check_layout(name: str, dofs: Sequence[int], n: int, inputs: Sequence[str]) -> None:
+    """Refuse a layout that leaves a DoF ``1..n`` unmeasured, naming what to measure."""
+    missing = sorted(set(range(1, n + 1)) - set(dofs))
+    if missing:
+        what = ", ".join(f"H{i}_{j}" for i in missing for j in inputs)
+        raise DataError(
+            f"{name}: the measured DoFs {sorted(dofs)} leave DoF(s) {missing} of the "
+            f"{n}-DoF model unmeasured, and the design needs H(s) B at every DoF (state "
+            f"feedback uses all of them): measure {what} (the response at DoF(s) "
+            f"{missing} to every input), or model only the DoFs measured"
+        )
+
+
 def decode_text(raw: bytes, name: str) -> str:
     """A text file's bytes as UTF-8 (a byte-order mark allowed); binary bytes raise.
 
@@ -459,6 +483,7 @@ def read_frf_csv(
     freq_unit: str | None = None,
     phase_unit: str | None = None,
     B: Any = None,
+    dofs: Sequence[int] | None = None,
 ) -> FRFData:
     """Read FRFs from a CSV file (format in ``docs/frf.md``).
 
@@ -492,6 +517,11 @@ def read_frf_csv(
     B : array_like, shape (n, m), optional
         Input matrix. Without it, ``j`` is the DoF of a point force and
         ``B = I[:, j's]``; with it, ``j`` numbers the inputs ``1..m``.
+    dofs : sequence of int, optional
+        The DoFs measured (the response DoFs ``i`` of the channels; for a roving
+        hammer, the DoFs struck), declared so that a file that does not match is
+        refused. Every DoF of the model (``1..max(dofs)``, or ``B``'s rows) must be
+        among them; the error names the channels to measure.
 
     Returns
     -------
@@ -596,6 +626,13 @@ def read_frf_csv(
         channels = {(j, i): parts for (i, j), parts in channels.items()}
         responses, inputs = inputs, responses
     n = max(responses)
+    if dofs is not None:
+        declared = _dof_list(dofs, name)
+        if sorted(declared) != responses:
+            raise DataError(
+                f"{name}: dofs {declared} do not match the file, whose channels measure "
+                f"DoF(s) {responses}; give dofs = {responses} or rename the channels"
+            )
     if B is None:
         input_dofs: list[int] | None = inputs
         n = max(n, max(inputs))
@@ -609,6 +646,8 @@ def read_frf_csv(
                 f"{name}: with an explicit B ({Bm.shape[1]} inputs) the channels must number "
                 f"the inputs 1..{Bm.shape[1]}; found inputs {inputs}"
             )
+    if dofs is not None:
+        _check_layout(name, responses, n, [str(j) for j in inputs])
     missing = [f"H{i}_{j}" for j in inputs for i in range(1, n + 1) if (i, j) not in channels]
     if missing:
         raise DataError(
@@ -752,6 +791,7 @@ def read_frf_uff(
     quantity: str | None = None,
     B: Any = None,
     sets: Sequence[dict[str, Any]] | None = None,
+    dofs: Sequence[int] | None = None,
 ) -> FRFData:
     """Read FRFs from a Universal File Format file, datasets 58 (needs ``pyuff``).
 
@@ -777,6 +817,11 @@ def read_frf_uff(
         Input matrix when the inputs are not point forces at measured DoFs.
     sets : sequence of dict, optional
         The datasets already read by pyuff (else read from ``path``).
+    dofs : sequence of int, optional
+        The model DoF of each measured point, in sorted ``(node, |dir|)`` order of the
+        responses (for a roving hammer, of the references); without it they are DoFs
+        ``1..n`` in that order. Every DoF ``1..max(dofs)`` (or ``B``'s rows) must be
+        measured; the error names what to measure.
 
     Returns
     -------
@@ -879,26 +924,42 @@ def read_frf_uff(
         # roving hammer: one response, references at every DoF; by reciprocity
         # (H_ij = H_ji) the row is the column of a point force at the response DoF
         entries = [(e[2], e[3], e[0], e[1], e[4], e[5]) for e in entries]
-    dofs = sorted({e[0] for e in entries})
+    points = sorted({e[0] for e in entries})
+    if dofs is None:
+        dof_of = {p: k + 1 for k, p in enumerate(points)}
+    else:
+        declared = _dof_list(dofs, name)
+        if len(declared) != len(points):
+            listed = "; ".join(f"node {p[0]} dir {p[1]}" for p in points)
+            raise DataError(
+                f"{name}: dofs lists {len(declared)} DoF(s) but the file measures "
+                f"{len(points)} point(s) ({listed}); give one DoF per point, in that order"
+            )
+        dof_of = dict(zip(points, declared, strict=True))
     if B is None:
         refs = sorted({e[2] for e in entries})
         for r in refs:
-            if r not in dofs:
+            if r not in dof_of:
                 raise DataError(
                     f"{name}: reference node {r[0]} direction {r[1]} is not among the response "
                     "DoFs; measure the driving point too, or give B"
                 )
-        input_index = {r: j for j, r in enumerate(sorted(refs, key=dofs.index))}
-        input_dofs: list[int] | None = [dofs.index(r) + 1 for r in input_index]
+        input_index = {r: j for j, r in enumerate(sorted(refs, key=lambda r: dof_of[r]))}
+        input_dofs: list[int] | None = [dof_of[r] for r in input_index]
     else:
         refs = sorted({e[2] for e in entries})
         input_index = {r: j for j, r in enumerate(refs)}
         input_dofs = None
-    n, m = len(dofs), len(input_index)
+    n, m = max(dof_of.values()), len(input_index)
+    if B is not None:
+        n = max(n, int(np.asarray(B, dtype=float).reshape(len(B), -1).shape[0]))
+    if dofs is not None:
+        _check_layout(name, list(dof_of.values()), n,
+                      [str(j) for j in (input_dofs or range(1, m + 1))])
     values = np.full((x0.size, n, m), np.nan, dtype=complex)
     seen = np.zeros((n, m), dtype=bool)
     for rsp, rs, ref, fs, _, y in entries:
-        i, j = dofs.index(rsp), input_index[ref]
+        i, j = dof_of[rsp] - 1, input_index[ref]
         if seen[i, j]:
             raise DataError(
                 f"{name}: two datasets for response {rsp} and reference {ref}; keep one"
@@ -907,7 +968,7 @@ def read_frf_uff(
         values[:, i, j] = y * rs * fs
     if not seen.all():
         miss = [
-            f"response node {dofs[i][0]} dir {dofs[i][1]} / reference {list(input_index)[j]}"
+            f"response DoF {i + 1} / reference {list(input_index)[j]}"
             for i, j in np.argwhere(~seen)
         ]
         raise DataError(

@@ -114,7 +114,7 @@ def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
         ``.csv``/``.txt`` go to :func:`read_frf_csv` (or :func:`read_time_csv`),
         ``.uff``/``.unv``/``.uf`` to :func:`read_frf_uff` (or :func:`read_time_uff`).
     **kwargs
-        Passed to the reader (``quantity``, ``B``, and for CSV ``freq_unit``,
+        Passed to the reader (``quantity``, ``B``, ``dofs``, and for CSV ``freq_unit``,
         ``phase_unit``); for time records ``estimator``, ``nperseg``, ``noverlap``,
         ``window``, ``f_max`` go to :func:`estimate_frf`.
 
@@ -128,8 +128,9 @@ def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
     time_kw = {k: kwargs.pop(k) for k in _TIME_OPTIONS if k in kwargs}
     if suffix in _CSV_SUFFIXES:
         if _csv_is_time(path):
-            if kwargs.get("B") is not None:
-                raise DataError("time records name the forced DoFs (F<j>); B is not used")
+            if kwargs.get("B") is not None or kwargs.get("dofs") is not None:
+                raise DataError("time records name the forced and measured DoFs (F<j>, "
+                                "X<i>); B and dofs are not used")
             return estimate_frf(read_time_csv(path), **time_kw).data
         if time_kw:
             raise DataError(f"{', '.join(time_kw)}: only for time records, and "
@@ -139,8 +140,9 @@ def read_frf(path: str | Path, **kwargs: Any) -> FRFData:
         sets = read_uff_sets(path)
         sets58 = [s for s in sets if int(s.get("type", -1)) == 58]
         if sets58 and all(int(s.get("func_type", 0)) == 1 for s in sets58):
-            if kwargs.get("B") is not None:
-                raise DataError(f"{path}: time records name the forced DoFs; B is not used")
+            if kwargs.get("B") is not None or kwargs.get("dofs") is not None:
+                raise DataError(f"{path}: time records name the forced and measured DoFs; "
+                                "B and dofs are not used")
             return estimate_frf(read_time_uff(path, sets58), **time_kw).data
         if time_kw:
             raise DataError(f"{', '.join(time_kw)}: only for time records, and "

@@ -930,6 +930,12 @@ def identify(
     choices["warnings"] = []
     worst = float(np.max(err))
     if worst > POOR_FIT:
+        i, j = np.unravel_index(int(np.argmax(err)), err.shape)
+        ins = data.input_dofs()
+        choices["poor_fit"] = {
+            "channel": f"H{i + 1}_{ins[j] if ins is not None else j + 1}",
+            "unexplained": worst,
+        }
         choices["warnings"].append(
             f"the model leaves {100 * worst:.3g} % of the data unexplained in its worst channel "
             "(more than the noise of a usable measurement): the data hold dynamics the model "

@@ -279,6 +279,9 @@ class PlantSpec:
         pLSCF weighting (``"channel"``, ``"none"``, ``"relative"``).
     frf_max_order : int or None
         Highest pLSCF order (None: automatic).
+    frf_dofs : ndarray or None
+        The DoFs ``plant.frf`` measures (checked against the file; see
+        :func:`~receptance.models.frf.data.read_frf_csv`).
     dead_zone : DeadZoneSpec or None
         The true dead zone, or None without ``[plant.dead_zone]``.
     matrices : str or None
@@ -305,6 +308,7 @@ class PlantSpec:
     frf_band: np.ndarray | None = None
     frf_weighting: str = "channel"
     frf_max_order: int | None = None
+    frf_dofs: np.ndarray | None = None
     delay_variation: DelayVariationSpec | None = None
     saturation: PlantSaturationSpec | None = None
     backlash: PlantBacklashSpec | None = None
@@ -736,9 +740,10 @@ class Case:
 
             p = self.plant
             try:
-                data = read_frf(self.frf_path, B=p.B) if p.B is not None else read_frf(
-                    self.frf_path
-                )
+                kw: dict[str, Any] = {} if p.B is None else {"B": p.B}
+                if p.frf_dofs is not None:
+                    kw["dofs"] = p.frf_dofs
+                data = read_frf(self.frf_path, **kw)
                 band = None
                 if p.frf_band is not None:
                     if len(p.frf_band) != 2:

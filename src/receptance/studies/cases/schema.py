@@ -55,6 +55,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool, Any]]] = {
         "frf_band": ("vector", _OPT, None),
         "frf_weighting": (("enum", ("channel", "none", "relative")), _OPT, "channel"),
         "frf_max_order": ("int", _OPT, None),
+        "frf_dofs": ("vector", _OPT, None),
     },
     "plant.dead_zone": {
         "right": ("vector", _REQ, None),
