@@ -535,7 +535,8 @@ def frf(
     accept_poor_fit: Annotated[
         bool,
         typer.Option("--accept-poor-fit", help="Report a model that leaves more than 10 % of a "
-                     "channel unexplained (a real pole is not modelled) instead of refusing it."),
+                     "channel unexplained beside a real (overdamped) pole it cannot hold, "
+                     "instead of refusing it."),
     ] = False,
     estimator: Annotated[
         str | None,
@@ -597,13 +598,14 @@ def frf(
             plt.close(fig)
             written.append(target)
     poor = fit.choices.get("poor_fit")
-    if poor is not None and not accept_poor_fit:
+    if poor is not None and poor.get("real_poles") and not accept_poor_fit:
+        where = ", ".join(f"{x:.4g}" for x in poor["real_poles"])
         _fail(
-            f"the model explains only {100 * (1 - poor['unexplained']):.3g} % of channel "
-            f"{poor['channel']} ({100 * poor['unexplained']:.3g} % left): a real (overdamped) "
-            "pole is not modelled, or modes were rejected as noise or lie outside the band; "
-            "check the fit figure (--plot), try --band or --n-modes, or pass --accept-poor-fit "
-            "to report this model anyway"
+            f"the data hold a real (overdamped) pole near {where} 1/s, which the modal model "
+            f"does not hold: it explains only {100 * (1 - poor['unexplained']):.3g} % of "
+            f"channel {poor['channel']} ({100 * poor['unexplained']:.3g} % left); design from "
+            "it only if that pole does not matter: pass --accept-poor-fit to report this model "
+            "anyway (the fit figure: --plot)"
         )
     choices = fit.choices
     for warning in choices.get("warnings", []):

@@ -137,17 +137,25 @@ def test_a_real_pole_is_refused_at_the_cli_with_why_and_what_to_do(tmp_path):
     poor = fit.choices["poor_fit"]
     assert poor["unexplained"] == pytest.approx(float(fit.fit_error.max()))
     assert poor["unexplained"] > 0.1
+    # the pLSCF orders find the slow real pole (-60 1/s; -411 is outside the band's 377 rad/s)
+    assert len(poor["real_poles"]) == 1
+    assert poor["real_poles"][0] == pytest.approx(real.real.max(), rel=0.05)
+    assert any("real (overdamped) pole near" in w for w in fit.choices["warnings"])
     write_frf_csv(data, tmp_path / "over.csv")
     res = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv")])
     assert res.exit_code == 2
     line = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert len(line) == 1 and "Traceback" not in res.output
+    assert f"real (overdamped) pole near {poor['real_poles'][0]:.4g} 1/s" in line[0]
     pct = 100 * (1 - poor["unexplained"])
     assert f"explains only {pct:.3g} % of channel {poor['channel']}" in line[0]
-    assert "real (overdamped) pole is not modelled" in line[0] and "--accept-poor-fit" in line[0]
+    assert "--accept-poor-fit" in line[0]
     ok = CliRunner().invoke(app, ["frf", str(tmp_path / "over.csv"), "--accept-poor-fit"])
     assert ok.exit_code == 0 and "warning: the model leaves" in ok.output
-    # a good fit is not refused: the same modes without the overdamped pair
+    # the same modes without the overdamped pair: no real pole, a good fit, not refused
     good = structure([10.0, 40.0], [0.01, 0.01], 2, seed=2)
-    write_frf_csv(synthetic_frf(good, 1.0, 60.0, 0.05, noise=0.01, seed=1), tmp_path / "g.csv")
+    gdata = synthetic_frf(good, 1.0, 60.0, 0.05, noise=0.01, seed=1)
+    gfit = identify(gdata)
+    assert gfit.stabilisation.real_poles.size == 0 and "poor_fit" not in gfit.choices
+    write_frf_csv(gdata, tmp_path / "g.csv")
     assert CliRunner().invoke(app, ["frf", str(tmp_path / "g.csv")]).exit_code == 0

@@ -150,6 +150,10 @@ class StabilisationDiagram:
         Frequency band of the data [rad/s].
     settings : dict
         Tolerances used.
+    real_poles : ndarray of float
+        Real, stable poles ``-sigma`` (``sigma`` in the band [1/s]) that the upper half of
+        the orders keep finding (within 5 %, in 60 % of those orders): an overdamped
+        pair's poles, which the modal model does not hold (``identify`` reports them).
     """
 
     orders: np.ndarray
@@ -159,6 +163,7 @@ class StabilisationDiagram:
     mode_orders: list[np.ndarray]
     omega_band: tuple[float, float]
     settings: dict[str, float] = field(default_factory=dict)
+    real_poles: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def summary(self) -> str:
         """One line per mode: natural frequency [Hz], damping ratio, orders."""
@@ -366,8 +371,11 @@ def stabilisation_diagram(
     stable: list[np.ndarray] = []
     freq_stable: list[np.ndarray] = []
     prev = np.empty(0, dtype=complex)
+    reals: list[np.ndarray] = []
     for p in orders:
-        lam = _physical(_poles_of_order(blocks, int(p), m, dt), band, max_damping)
+        roots = _poles_of_order(blocks, int(p), m, dt)
+        reals.append(_real_stable(roots, band))
+        lam = _physical(roots, band, max_damping)
         st = np.zeros(lam.size, dtype=bool)
         sf = np.zeros(lam.size, dtype=bool)
         if prev.size and lam.size:
@@ -417,4 +425,30 @@ def stabilisation_diagram(
         mode_orders=[mode_orders[i] for i in idx],
         omega_band=band,
         settings=settings,
+        real_poles=_real_tracks(orders, reals, persistence),
     )
+
+
+def _real_stable(roots: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+    """The real, stable roots of one order whose decay rate lies in the band."""
+    r = np.asarray(roots, dtype=complex)
+    real = (np.abs(r.imag) <= 1e-9 * np.abs(r)) & (r.real < 0)
+    sigma = -r.real[real]
+    return -sigma[(sigma >= band[0]) & (sigma <= band[1])]
+
+
+def _real_tracks(orders: np.ndarray, reals: list[np.ndarray], persistence: float) -> np.ndarray:
+    """Real poles found again and again (within 5 %) by the upper half of the orders."""
+    upper = [k for k, p in enumerate(orders) if p > orders[-1] // 2]
+    vals = np.concatenate([reals[k] for k in upper]) if upper else np.zeros(0)
+    owner = np.concatenate([np.full(reals[k].size, k) for k in upper]) if upper else vals
+    order = np.argsort(vals)
+    vals, owner = vals[order], owner[order]
+    out: list[float] = []
+    start = 0
+    for k in range(1, vals.size + 1):
+        if k == vals.size or abs(vals[k] - vals[k - 1]) > 0.05 * abs(vals[k - 1]):
+            if np.unique(owner[start:k]).size >= max(3, persistence * len(upper)):
+                out.append(float(np.median(vals[start:k])))
+            start = k
+    return np.asarray(out)

@@ -935,7 +935,14 @@ def identify(
         choices["poor_fit"] = {
             "channel": f"H{i + 1}_{ins[j] if ins is not None else j + 1}",
             "unexplained": worst,
+            "real_poles": [float(x) for x in stab.real_poles],
         }
+        if choices["poor_fit"]["real_poles"]:
+            found = ", ".join(f"{x:.4g}" for x in choices["poor_fit"]["real_poles"])
+            choices["warnings"].append(
+                f"the pLSCF orders keep finding a real (overdamped) pole near {found} 1/s, "
+                "which the modal model does not hold"
+            )
         choices["warnings"].append(
             f"the model leaves {100 * worst:.3g} % of the data unexplained in its worst channel "
             "(more than the noise of a usable measurement): the data hold dynamics the model "
