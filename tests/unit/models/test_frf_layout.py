@@ -159,3 +159,28 @@ def test_a_real_pole_is_refused_at_the_cli_with_why_and_what_to_do(tmp_path):
     assert gfit.stabilisation.real_poles.size == 0 and "poor_fit" not in gfit.choices
     write_frf_csv(gdata, tmp_path / "g.csv")
     assert CliRunner().invoke(app, ["frf", str(tmp_path / "g.csv")]).exit_code == 0
+
+
+def test_roving_hammer_dofs_are_the_dofs_struck(tmp_path):
+    # one accelerometer at DoF 1, the hammer at DoFs 1..3: H1_1, H1_2, H1_3
+    sys = three_dof()
+    f = np.linspace(0.3, 4.0, 200)
+    H = sys.receptance_input(2j * np.pi * f)[:, :, 0]  # H_i1 = H_1i by reciprocity
+    lines = ["freq,H1_1,H1_2,H1_3"] + [
+        f"{fk}," + ",".join(f"{complex(z)}".strip("()") for z in H[k]) for k, fk in enumerate(f)
+    ]
+    path = tmp_path / "hammer.csv"
+    path.write_text("\n".join(lines) + "\n")
+    d = read_frf_csv(path, dofs=[1, 2, 3])
+    np.testing.assert_allclose(d.H[:, :, 0], H, rtol=1e-12)
+    with pytest.raises(DataError, match=r"dofs \[1, 2\] do not match"):
+        read_frf_csv(path, dofs=[1, 2])
+
+
+def test_time_records_refuse_dofs(tmp_path):
+    path = tmp_path / "t.csv"
+    t = np.arange(64) / 64.0
+    rows = ["time,F1,X1"] + [f"{tk},{np.sin(9 * tk)},{np.cos(9 * tk)}" for tk in t]
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(DataError, match="B and dofs are not used"):
+        read_frf(path, dofs=[1])
