@@ -16,6 +16,7 @@ chromium``; .ci/run installs it when /usr/bin/chromium is missing).
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -51,9 +52,12 @@ def chromium() -> Iterator[Any]:
     if not CHROMIUM.is_file():
         raise FileNotFoundError(f"{CHROMIUM} is missing: apt-get install -y chromium")
     with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
+        # chromium's crash reporter writes under $HOME/.config whatever the profile: give it
+        # the temporary profile as its home (the suite must write nothing into the user's)
+        home = {"HOME": profile, "XDG_CONFIG_HOME": profile, "XDG_CACHE_HOME": profile}
         ctx = pw.chromium.launch_persistent_context(
             profile, executable_path=str(CHROMIUM), headless=True, args=ARGS,
-            viewport={"width": 1280, "height": 900})
+            viewport={"width": 1280, "height": 900}, env={**os.environ, **home})
         try:
             yield ctx
         finally:
