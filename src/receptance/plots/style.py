@@ -10,10 +10,12 @@ figure is scaled down there, so its text is drawn larger).
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 import matplotlib
+from matplotlib.artist import Artist
+from matplotlib.axis import Axis
 from matplotlib.figure import Figure
 from matplotlib.text import Annotation, Text
 
@@ -76,20 +78,42 @@ def finish(fig: Figure) -> Figure:
     low = min_font(fig)
     for ax in fig.axes:
         for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
-            labels = axis.get_ticklabels(which="both")
-            size = max([t.get_fontsize() for t in labels] or [0.0])
-            current = size or matplotlib.rcParams[f"{which}tick.labelsize"]
-            if isinstance(current, str):
-                current = low
-            if float(current) < low:
+            # the size the tick labels will be drawn at, read from the axis' settings (the
+            # labels themselves are not made: computing the ticks here costs a third of a
+            # figure's drawing, and they are computed again when it is drawn)
+            sizes = [axis.get_tick_params(which=m).get("labelsize") for m in ("major", "minor")]
+            rc = matplotlib.rcParams[f"{which}tick.labelsize"]
+            current = min(_points(s if s is not None else rc, low) for s in sizes)
+            if current < low:
                 ax.tick_params(axis=which, which="both", labelsize=low)
-    for t in fig.findobj(Text):
+    for t in _texts(fig):
         if t.get_text() and t.get_fontsize() < low:
             t.set_fontsize(low)
     title = fig.get_suptitle() and fig._suptitle  # noqa: SLF001 - the figure's own title
     if title:
         title.set_wrap(True)  # a long title breaks into lines at the canvas edge
     return fig
+
+
+def _texts(artist: Artist) -> Iterator[Text]:
+    """Every text under ``artist``; of an axis only its label and offset text (its tick
+    labels follow ``tick_params``; listing them would make every tick)."""
+    for child in artist.get_children():
+        if isinstance(child, Axis):
+            yield child.label
+            yield child.offsetText
+            continue
+        if isinstance(child, Text):
+            yield child
+        yield from _texts(child)
+
+
+def _points(size: Any, default: float) -> float:
+    """A font size in points (``default`` for a relative one, ``"small"``)."""
+    try:
+        return float(size)
+    except (TypeError, ValueError):
+        return default
 
 
 F = TypeVar("F", bound=Callable[..., Any])
