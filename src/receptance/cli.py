@@ -731,7 +731,9 @@ def simulate(
         table.add_row(key, _short(value))
     con.print(table)
     kernel = result.info.get("kernel")
-    con.print(f"engine: {result.info['engine']}" + (f" ({kernel} loop)" if kernel else ""))
+    con.print(f"engine: {result.info['engine']}" + (f" ({kernel} loop)" if kernel else "")
+              + ("; its compiled loop is being built in the background for the next run"
+                 if result.info.get("compiling") else ""))
     if written:
         con.print(f"wrote {len(written)} files to {out}")
 
@@ -781,6 +783,9 @@ except ImportError:  # pragma: no cover
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: no tracebacks, exit 2 on bad input."""
+    from receptance.simulation import background
+
+    background.defer_until_exit()  # loops compiled for the next run after this one ends
     try:  # the parser's usage errors print a usage block: here they are one line too
         code = app(args=argv, prog_name="receptance", standalone_mode=False)
         if isinstance(code, int) and code:

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["C", "NUMBA", "NUMPY", "Flavor", "Src", "cache_dir", "interpreted", "numba_module",
-           "rows_of"]
+__all__ = ["C", "NUMBA", "NUMPY", "Flavor", "Src", "cache_dir", "interpreted", "load_module",
+           "numba_module", "rows_of", "write_module"]
 
 _lock = threading.RLock()
 _modules: dict[str, Any] = {}
@@ -173,11 +173,15 @@ def module_name(src: str, stem: str) -> str:
 
 
 def compiled_before(src: str, stem: str) -> bool:
-    """Whether numba has compiled this source before (its machine code is on disk)."""
+    """Whether numba has compiled this source before (its machine code is on disk: beside
+    the module, or under ``$NUMBA_CACHE_DIR`` where that is set)."""
     name = module_name(src, stem)
     if name in _modules:
         return True
-    return any(any((r / "__pycache__").glob(f"{name}.*.nbi")) for r in _roots())
+    if any(any((r / "__pycache__").glob(f"{name}.*.nbi")) for r in _roots()):
+        return True
+    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    return bool(numba_dir) and any(Path(numba_dir).rglob(f"{name}.*.nbi"))
 
 
 def _roots() -> tuple[Path, ...]:
@@ -187,17 +191,11 @@ def _roots() -> tuple[Path, ...]:
     return roots
 
 
-def numba_module(src: str, stem: str) -> types.ModuleType | None:
-    """A numba rendering as a module written to :func:`cache_dir` (``None``: not writable).
-
-    The file is named after a hash of the source, so numba caches the machine code of its
-    ``cache=True`` functions beside it and a later process loads it instead of compiling.
-    """
+def write_module(src: str, stem: str) -> Path | None:
+    """Write a numba rendering to :func:`cache_dir` (the temporary folder where that is not
+    writable) under its hashed name; the path, ``None`` when no folder is writable."""
     name = module_name(src, stem)
     with _lock:
-        mod = _modules.get(name)
-        if mod is not None:
-            return mod
         for root in _roots():
             try:
                 root.mkdir(parents=True, exist_ok=True)
@@ -206,17 +204,38 @@ def numba_module(src: str, stem: str) -> types.ModuleType | None:
                     tmp = root / f".{name}.{os.getpid()}.tmp"
                     tmp.write_text(src)
                     os.replace(tmp, path)
-                break
+                return path
             except OSError:
                 continue
-        else:
-            return None
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)  # type: ignore[union-attr]
-        _modules[name] = mod
+    return None
+
+
+def load_module(path: Path) -> types.ModuleType:
+    """Import a generated module written by :func:`write_module` (once per process)."""
+    name = Path(path).stem
+    with _lock:
+        mod = _modules.get(name)
+        if mod is None:
+            spec = importlib.util.spec_from_file_location(name, path)
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[name] = mod
+            spec.loader.exec_module(mod)  # type: ignore[union-attr]
+            _modules[name] = mod
         return mod
+
+
+def numba_module(src: str, stem: str) -> types.ModuleType | None:
+    """A numba rendering as a module written to :func:`cache_dir` (``None``: not writable).
+
+    The file is named after a hash of the source, so numba caches the machine code of its
+    ``cache=True`` functions beside it and a later process loads it instead of compiling.
+    """
+    with _lock:
+        mod = _modules.get(module_name(src, stem))
+        if mod is not None:
+            return mod
+        path = write_module(src, stem)
+        return None if path is None else load_module(path)
 
 
 @contextmanager

@@ -43,6 +43,7 @@ hooks       interpreted only: ``(controller, reference_step)`` callables or ``No
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from receptance.control import blocks
@@ -54,11 +55,14 @@ from receptance.control.codegen import (
     Src,
     compiled_before,
     interpreted,
+    load_module,
     numba_module,
     slp_vectorize,
+    write_module,
 )
 
-__all__ = ["WIDTH", "compiled_loop", "interpreted_loop", "module_source", "opaque_structure"]
+__all__ = ["WIDTH", "compiled_loop", "interpreted_loop", "loaded_loop", "loop_file",
+           "module_source", "opaque_structure"]
 
 #: scenarios written side by side (SIMD lanes) for batches of 8 or more
 WIDTH = 4
@@ -589,16 +593,44 @@ def compiled_loop(st: dict[str, Any], *, batch: int, compile_new: bool = True) -
         ``None`` when the step is too large to write out (:data:`MAX_TERMS`), no folder
         is writable, or (``compile_new=False``) the structure is new.
     """
-    if st["pkind"] == P_OPAQUE or st["reference"] or terms(st) > MAX_TERMS:
-        return None
-    lanes = WIDTH if batch >= 8 else 1
-    src = _source(st, lanes, NUMBA)
-    if not compile_new and not compiled_before(src, "receptance_loop"):
+    src = _compilable(st, batch)
+    if src is None or (not compile_new and not compiled_before(src, "receptance_loop")):
         return None
     mod = numba_module(src, "receptance_loop")
     if mod is None:
         return None
-    return Loop(mod.run, "compiled", path=str(mod.__file__), lanes=lanes)
+    return Loop(mod.run, "compiled", path=str(mod.__file__), lanes=_lanes(batch))
+
+
+def loop_file(st: dict[str, Any], *, batch: int) -> Path | None:
+    """Write the numba rendering of a structure without importing or compiling it (for a
+    compile in another process, :mod:`receptance.simulation.background`).
+
+    Returns
+    -------
+    Path or None
+        The module's file; ``None`` where :func:`compiled_loop` would give ``None``.
+    """
+    src = _compilable(st, batch)
+    return None if src is None else write_module(src, "receptance_loop")
+
+
+def loaded_loop(path: str | Path) -> Loop:
+    """The compiled :class:`Loop` of a module file written by :func:`loop_file`."""
+    mod = load_module(Path(path))
+    return Loop(mod.run, "compiled", path=str(mod.__file__))
+
+
+def _lanes(batch: int) -> int:
+    return WIDTH if batch >= 8 else 1
+
+
+def _compilable(st: dict[str, Any], batch: int) -> str | None:
+    """The numba source of a structure; ``None`` where it cannot be compiled (an opaque
+    controller, the reference plant, a step over :data:`MAX_TERMS`)."""
+    if st["pkind"] == P_OPAQUE or st["reference"] or terms(st) > MAX_TERMS:
+        return None
+    return _source(st, _lanes(batch), NUMBA)
 
 
 def interpreted_loop(st: dict[str, Any], *, batch: int) -> Loop:

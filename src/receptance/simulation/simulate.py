@@ -53,6 +53,7 @@ from receptance.control.nonlinear.actuators import (
 )
 from receptance.errors import ReceptanceError, SimulationError, check_memory, numeric
 from receptance.models.system import SecondOrderSystem, as_model
+from receptance.simulation import background
 from receptance.simulation import delay as dly
 from receptance.simulation import loop as lp
 from receptance.simulation.result import Result
@@ -525,8 +526,11 @@ def simulate(
         or on numpy vectors for 8 or more scenarios); it also runs any controller object
         with ``reset``/``step`` and ``method="reference"``. ``"auto"`` (default):
         compiled when the structure is compiled already or the run has at least
-        :data:`AUTO_COMPILE_WORK` scenario-steps, else numpy. :attr:`Result.info`
-        ``["engine"]`` says which ran.
+        :data:`AUTO_COMPILE_WORK` scenario-steps, else numpy; a structure not compiled
+        yet runs on numpy while a background process compiles it, up to
+        :data:`COLD_INTERPRET_WORK` scenario-steps (:mod:`~receptance.simulation.background`;
+        ``info["compiling"]`` names the module). :attr:`Result.info` ``["engine"]`` says
+        which ran.
 
     Returns
     -------
@@ -824,8 +828,14 @@ class _Run:
                 # 4 scenarios side by side: when compiled before or for long runs
                 loop = lp.compiled_loop(self.st, batch=B, compile_new=work >= WIDE_WORK)
             if loop is None and (asked or cached or work >= AUTO_COMPILE_WORK):
-                loop = lp.compiled_loop(self.st, batch=1,
-                                        compile_new=asked or work >= AUTO_COMPILE_WORK)
+                new = asked or work >= AUTO_COMPILE_WORK
+                later = (new and not asked and cached and work <= COLD_INTERPRET_WORK
+                         and background.enabled())
+                loop = lp.compiled_loop(self.st, batch=1, compile_new=new and not later)
+                if loop is None and later:  # interpreted now; compiled for the next run
+                    path = lp.loop_file(self.st, batch=1)
+                    if path is not None and background.schedule(path, self._args(0, 0, 0.0)):
+                        self.compiling = str(path)
             if loop is None and asked:
                 raise SimulationError(
                     f"engine={engine!r}: this controller's step is too large to write out "
@@ -925,6 +935,8 @@ class _Run:
                                 "kernel": loop.kind}
         if getattr(self, "kernel_error", None):
             info["kernel_error"] = self.kernel_error
+        if loop.kind != "compiled" and getattr(self, "compiling", None):
+            info["compiling"] = self.compiling  # in the background, for the next run
         return Result(
             t=t_rec[:k_rec],
             true_right=self._truth(0, t_rec[k_rec - 1]) if has else np.zeros((B, self.m)),
@@ -943,6 +955,12 @@ class _Run:
 #: (numba, 2-9 s once; cached on disk, so every later run of the structure takes
 #: milliseconds); shorter runs are interpreted (Python: ~13 us per scenario-step)
 AUTO_COMPILE_WORK = 20_000
+#: scenario-steps up to which ``engine="auto"`` runs a structure not compiled yet interpreted
+#: (at ~20 us per scenario-step: seconds, less than numba's 5-10 s compile) while a
+#: low-priority process compiles it for the next run
+#: (:mod:`receptance.simulation.background`); longer runs compile first, as before. Only
+#: with :data:`AUTO_USES_CACHE` (the cache then decides, the numbers being the same)
+COLD_INTERPRET_WORK = 250_000
 #: ``engine="auto"`` runs a structure compiled before (in this process or on disk) however
 #: short the run; ``False``: the rendering follows from the run's size alone, so a fresh and
 #: a used cache run the same paths (the test suite's setting; the numbers are the same
