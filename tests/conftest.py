@@ -26,6 +26,10 @@ from hypothesis import settings  # noqa: E402
 os.environ.setdefault("RECEPTANCE_KERNEL_CACHE",
                       str(Path(__file__).resolve().parents[1] / ".cache" / "kernels"))
 
+# The figure store (files kept across results folders by the digest of their input) is off:
+# every test draws what it checks. Tests of the store turn it on in a temporary folder.
+os.environ.setdefault("RECEPTANCE_FIGURE_CACHE", "off")
+
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
     settings.load_profile("ci")

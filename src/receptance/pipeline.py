@@ -24,6 +24,7 @@ import numpy as np
 
 from receptance.errors import CaseFileError, ReceptanceError
 from receptance.jsonable import jsonable
+from receptance.plots import store
 from receptance.plots import study as ps
 from receptance.report import (
     FigureRef,
@@ -172,13 +173,15 @@ _KEYS = ".figure-inputs"
 
 @functools.lru_cache(maxsize=1)
 def _code_digest() -> bytes:
-    """A digest of the code that draws: every source file of the package and the versions of
-    numpy and matplotlib (any change redraws every figure)."""
+    """A digest of the code that draws: every source file of the package, the versions of
+    numpy and matplotlib and matplotlib's settings (any change redraws every figure)."""
     import matplotlib
 
     root = Path(__file__).resolve().parent
     h = hashlib.blake2b(digest_size=20)
     h.update(f"{np.__version__} {matplotlib.__version__} {sys.version}".encode())
+    # the settings a matplotlibrc may change (fonts, colours) where the style leaves them
+    h.update(repr(sorted((k, str(v)) for k, v in matplotlib.rcParams.items())).encode())
     for path in sorted(root.rglob("*.py")):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
@@ -242,7 +245,8 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
     :data:`receptance.plots.study.FIGURE_KINDS`. A figure whose files are there from an
     earlier run, drawn from the same input (the same code, case, figure and every number of
     the results it shows: a digest kept in ``out_dir/.figure-inputs``), is not drawn again;
-    ``RECEPTANCE_REDRAW=1`` draws every figure.
+    one drawn from the same input into another folder is copied from the figure store
+    (:mod:`receptance.plots.store`). ``RECEPTANCE_REDRAW=1`` draws every figure.
 
     Parameters
     ----------
@@ -315,10 +319,17 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
             kept = False
         if not kept:
             key_file.unlink(missing_ok=True)
-            fig = kind.draw(inputs)
-            if fig is None:
-                continue
-            paths = ps.save_figure(fig, out_dir / stem, formats=formats, aliases=aliases)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            if not _redraw() and store.fetch(digest, paths):  # drawn before, elsewhere
+                for p in paths:
+                    for alias in aliases:
+                        ps.alias_file(p, p.with_name(f"{alias}{p.suffix}"))
+            else:
+                fig = kind.draw(inputs)
+                if fig is None:
+                    continue
+                paths = ps.save_figure(fig, out_dir / stem, formats=formats, aliases=aliases)
+                store.keep(digest, paths)
             key_file.parent.mkdir(parents=True, exist_ok=True)
             key_file.write_text(digest, encoding="utf-8")
         what = "; ".join(labels) if kind.labels_in_caption else ""
@@ -805,6 +816,7 @@ def run_cases(
                               "studies": {k: v.to_dict(out) for k, v in cr.studies.items()}}
                   for cr in runs},
     }
+    store.prune()  # the figure store: the most recently used files up to its limit
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(jsonable(data), indent=1, allow_nan=False) + "\n",
                             encoding="utf-8")

@@ -66,6 +66,7 @@ __all__ = [
     "plot_phase_portrait",
     "plot_response_and_control",
     "plot_time_comparison",
+    "alias_file",
     "save_figure",
 ]
 
@@ -644,12 +645,12 @@ def save_figure(
         else:
             fig.savefig(p, format=fmt, dpi=dpi)
         for alias in aliases:
-            _alias(p, p.with_name(f"{alias}.{fmt}"))
+            alias_file(p, p.with_name(f"{alias}.{fmt}"))
         out.append(p)
     return out
 
 
-def _alias(path: Path, alias: Path) -> None:
+def alias_file(path: Path, alias: Path) -> None:
     """``alias`` names the file ``path`` too (hard link; a copy where links fail)."""
     if alias == path:
         return
