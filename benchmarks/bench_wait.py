@@ -4,20 +4,23 @@ Each line is measured side by side in this run, on this machine, with the load a
 printed first (other processes share the CPUs; the wall times scale with the load, the
 ratios and the CPU seconds much less):
 
-1. ``receptance run`` (all four cases, a fresh process each, compiled loops cached on disk):
-   every figure drawn (``RECEPTANCE_REDRAW=1``) in this process after each study
-   (``RECEPTANCE_FIGURE_WORKERS=1``, as before) against by worker processes while the next
-   studies simulate (default); then the same run again into the same folder (figures drawn
-   from the same input are kept: how many were kept is printed; a source file of the
-   package edited in between draws them all again); and ``--quick``, the same two ways.
+1. ``receptance run`` and ``--quick`` (all four cases, a fresh process each, compiled
+   loops cached on disk): every figure drawn (``RECEPTANCE_REDRAW=1``, the figure store
+   off) in this process after each study (``RECEPTANCE_FIGURE_WORKERS=1``, as before) and
+   by worker processes while the next studies simulate; the same run again into the same
+   folder (figures drawn from the same input are kept: how many is printed); and into a new
+   folder, the figures copied from the figure store (``receptance.plots.store``).
 2. ``receptance simulate case1``, a fresh process, loops cached.
 3. ``delayed_loop_roots`` of the four cases (6 rightmost roots): the collocation in levels
    (default) against the single largest collocation it replaced (``nodes=`` that count),
    best of 3, and the largest difference between their roots.
 4. A study's PNG files: ``savefig`` (a layout pass, then the pixels: two draws) against
    ``plots.study.save_figure`` (one draw), on the figures of case1's first four studies.
-5. ``--cold``: ``receptance simulate case1`` and ``receptance run --quick`` with the kernel
-   cache and numba's cache pointed at empty folders (a fresh installation).
+5. ``--cold``: ``receptance simulate case1``, ``run --quick`` and ``run`` with the kernel
+   cache, numba's cache and the figure store pointed at empty folders (a fresh
+   installation): each structure compiled in the run that first needs it
+   (``RECEPTANCE_BACKGROUND_COMPILE=0``, as before) against interpreted while a background
+   process compiles it (now; how long that process went on after the command is printed).
 """
 
 from __future__ import annotations
@@ -37,14 +40,29 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 
-def _cli(args: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+def _env(extra: dict[str, str | None] | None) -> dict[str, str]:
+    """This process's environment with ``extra`` (a ``None`` value removes the variable).
+
+    ``PYTHONDONTWRITEBYTECODE`` is removed: an installation from a wheel has its bytecode
+    compiled, and a machine that forbids writing it (this VM sets it) compiles every
+    module of the package from source in every command (0.25 s of each).
+    """
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    for k, v in (extra or {}).items():
+        if v is None:
+            env.pop(k, None)
+        else:
+            env[k] = v
+    return env
+
+
+def _cli(args: list[str], env: dict[str, str | None] | None = None) -> tuple[float, float]:
     """Wall and CPU seconds (user + system, children) of ``receptance ARGS`` in a fresh
-    process."""
+    process (a background compiler it starts is not counted)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "receptance", *args], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env={**os.environ, **(env or {})})
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env(env))
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -52,7 +70,7 @@ def _cli(args: list[str], env: dict[str, str] | None = None) -> tuple[float, flo
 
 
 def _line(what: str, wall: float, cpu: float, extra: str = "") -> None:
-    print(f"  {what:<58} {wall:7.2f} s wall {cpu:7.2f} s CPU{extra}")
+    print(f"  {what:<60} {wall:7.2f} s wall {cpu:7.2f} s CPU{extra}")
 
 
 def _kept(folder: Path, before: dict[Path, int]) -> str:
@@ -66,20 +84,24 @@ def _stamps(folder: Path) -> dict[Path, int]:
 
 def bench_run(tmp: Path) -> None:
     print("1. receptance run (4 cases, loops cached)")
-    _cli(["run", "--quick", "--out", str(tmp / "warmup")])  # the loops on disk
-    redraw = {"RECEPTANCE_REDRAW": "1"}
-    one = _cli(["run", "--out", str(tmp / "one")], {**redraw, "RECEPTANCE_FIGURE_WORKERS": "1"})
-    _line("every figure drawn after each study, in-process (before)", *one)
-    pool = _cli(["run", "--out", str(tmp / "pool")], redraw)
-    _line("every figure drawn by worker processes (now)", *pool, f"   {one[0] / pool[0]:.2f}x")
-    before = _stamps(tmp / "pool")
-    again = _cli(["run", "--out", str(tmp / "pool")])
-    _line("the same run again, same folder (now)", *again, _kept(tmp / "pool", before))
-    _line("--quick, every figure drawn (now)",
-          *_cli(["run", "--quick", "--out", str(tmp / "quick")], redraw))
-    before = _stamps(tmp / "quick")
-    again = _cli(["run", "--quick", "--out", str(tmp / "quick")])
-    _line("--quick again, same folder (now)", *again, _kept(tmp / "quick", before))
+    store = {"RECEPTANCE_FIGURE_CACHE": str(tmp / "store")}
+    off = {"RECEPTANCE_FIGURE_CACHE": "off", "RECEPTANCE_REDRAW": "1"}  # every figure drawn
+    for quick in ([], ["--quick"]):  # the loops on disk, the figures in the store
+        _cli(["run", *quick, "--out", str(tmp / f"warmup{len(quick)}")], store)
+    for quick in ([], ["--quick"]):
+        name = " ".join(["run", *quick])
+        one = _cli(["run", *quick, "--out", str(tmp / "one")],
+                   {**off, "RECEPTANCE_FIGURE_WORKERS": "1"})
+        _line(f"{name}: every figure drawn, in-process (before)", *one)
+        pool = _cli(["run", *quick, "--out", str(tmp / "pool")], off)
+        _line(f"{name}: every figure drawn, worker processes", *pool,
+              f"   {one[0] / pool[0]:.2f}x")
+        before = _stamps(tmp / "pool")
+        again = _cli(["run", *quick, "--out", str(tmp / "pool")], store)
+        _line(f"{name}: again into the same folder", *again, _kept(tmp / "pool", before))
+        new = _cli(["run", *quick, "--out", str(tmp / f"new{len(quick)}")], store)
+        _line(f"{name}: a new folder, figures from the store (now)", *new,
+              f"   {one[0] / new[0]:.2f}x")
 
 
 def bench_simulate() -> None:
@@ -164,13 +186,31 @@ def _png(path: Path) -> np.ndarray:
 
 
 def bench_cold(tmp: Path) -> None:
-    print("5. fresh installation: empty kernel and numba caches")
+    print("5. fresh installation: empty kernel, numba and figure caches")
     for what, args in (("simulate case1", ["simulate", "case1"]),
-                       ("run --quick", ["run", "--quick", "--out", str(tmp / "cold")])):
-        cache = Path(tempfile.mkdtemp(dir=tmp))
-        env = {"RECEPTANCE_KERNEL_CACHE": str(cache / "kernels"),
-               "NUMBA_CACHE_DIR": str(cache / "numba")}
-        _line(f"{what}, empty caches", *_cli(args, env))
+                       ("run --quick", ["run", "--quick", "--out", str(tmp / "cold")]),
+                       ("run", ["run", "--out", str(tmp / "cold")])):
+        for background, label in (("0", "compiled in the run (before)"),
+                                  ("1", "interpreted, compiled in the background (now)")):
+            cache = Path(tempfile.mkdtemp(dir=tmp))
+            env = {"RECEPTANCE_KERNEL_CACHE": str(cache / "kernels"),
+                   "NUMBA_CACHE_DIR": str(cache / "numba"),
+                   "RECEPTANCE_FIGURE_CACHE": str(cache / "figures"),
+                   "RECEPTANCE_BACKGROUND_COMPILE": background}
+            _line(f"{what}, {label}", *_cli(args, env), _after(cache / "kernels"))
+
+
+def _after(kernels: Path) -> str:
+    """How long the background compiler went on after the command (the next run's loops)."""
+    t0 = time.perf_counter()
+    lock = kernels / ".pending" / ".lock"
+    if not lock.exists():
+        return ""
+    import fcntl
+
+    with open(lock) as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)  # the compiler holds it until it is done
+    return f"   (compiler: {time.perf_counter() - t0:.1f} s more)"
 
 
 def main() -> None:

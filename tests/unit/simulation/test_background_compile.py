@@ -85,6 +85,7 @@ def test_arguments_that_do_not_pickle_queue_nothing(tmp_path, monkeypatch):
 @pytest.mark.evals  # end to end: a real compiler process and a numba compile
 def test_the_compiler_process_compiles_for_the_next_run(sys1, fresh_cache, monkeypatch):
     monkeypatch.setattr(background, "_process", None)
+    monkeypatch.setattr(background, "_deferred", None)  # a CLI call in this process defers
     first = _run(sys1, "auto", 300.0)
     assert first.info["kernel"] == "interpreted"
     assert background._process is not None
