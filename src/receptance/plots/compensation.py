@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from receptance.plots.study import file_saver
 from receptance.plots.style import styled
 from receptance.studies.runner import FigureFile, StudyResult
 
@@ -168,15 +169,9 @@ def compensation_report(case: Any, out_dir: str | Path,
     if not (is_builtin(case) and case.name == "case1"):
         return None
     t0 = time.perf_counter()
-    out = Path(out_dir)
     files: list[FigureFile] = []
     lines: list[str] = []
-
-    def save(fig: Figure, key: str, caption: str) -> None:
-        out.mkdir(parents=True, exist_ok=True)
-        for fmt in formats:
-            fig.savefig(out / f"{key}.{fmt}")
-        files.append(FigureFile(out / f"{key}.{formats[0]}", "", caption, key))
+    save = file_saver(out_dir, formats, files)
 
     sat = sc.saturation_study()
     save(plot_compensation(sat, title="saturation +-0.15 N after the dead zone"),

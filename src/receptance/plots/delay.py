@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
+from receptance.plots.study import file_saver
 from receptance.plots.style import WIDTH, styled
 from receptance.studies.runner import FigureFile, StudyResult
 
@@ -232,16 +233,10 @@ def robustness_study(case: Any, out_dir: str | Path,
     if not _applies(case):
         return None
     t0 = time.perf_counter()
-    out = Path(out_dir)
     Ts = float(sd.linear_loop(sd.linear_case(case)).Ts)
     lines: list[str] = []
     files: list[FigureFile] = []
-
-    def save(fig: Figure, key: str, caption: str) -> None:
-        out.mkdir(parents=True, exist_ok=True)
-        for fmt in formats:
-            fig.savefig(out / f"{key}.{fmt}")
-        files.append(FigureFile(out / f"{key}.{formats[0]}", "", caption, key))
+    save = file_saver(out_dir, formats, files)
 
     alpha = np.round(np.linspace(-0.2, 0.2, 9), 10)
     amp = Ts * np.array([0.0, 1.0, 2.0, 4.0, 8.0])

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +47,7 @@ from receptance.plots.registry import (
 )
 from receptance.plots.style import DPI, WIDTH, styled
 from receptance.simulation.result import Result
+from receptance.studies.runner import FigureFile
 from receptance.studies.units import Units
 
 __all__ = [
@@ -67,6 +68,7 @@ __all__ = [
     "plot_response_and_control",
     "plot_time_comparison",
     "alias_file",
+    "file_saver",
     "save_figure",
 ]
 
@@ -648,6 +650,20 @@ def save_figure(
             alias_file(p, p.with_name(f"{alias}.{fmt}"))
         out.append(p)
     return out
+
+
+def file_saver(out_dir: str | Path, formats: Sequence[str],
+               files: list[FigureFile]) -> Callable[[Figure, str, str], None]:
+    """``save(fig, key, caption)`` for a study that draws its own figures: ``fig`` written
+    as ``out_dir/key`` in each format (:func:`save_figure`) and its :class:`FigureFile`
+    (the first format's file) appended to ``files``."""
+    out = Path(out_dir)
+
+    def save(fig: Figure, key: str, caption: str) -> None:
+        paths = save_figure(fig, out / key, formats=formats)
+        files.append(FigureFile(paths[0], "", caption, key))
+
+    return save
 
 
 def alias_file(path: Path, alias: Path) -> None:
