@@ -746,33 +746,23 @@ def run_cases(
                     pending.append((case_errors, results, st.name, res, drawn))
                 if bar is not None:
                     bar.advance(task)
-            if beyond and not quick:  # delay maps, input disturbances (opt-in)
+            if beyond and not quick:  # opt-in: delay maps, input disturbances (issue 17),
+                # the compensated nonlinear loops (issue 14, Test case I)
+                from receptance.plots.compensation import compensation_report
                 from receptance.plots.delay import robustness_study
 
-                try:
-                    rob = robustness_study(case, out / folder, formats)
-                except Exception as exc:  # noqa: BLE001 - reported; the other studies run
-                    msg = _failure(case.name, "delay_disturbance", exc)
-                    case_errors.append(msg)
-                    errors.append(msg)
-                else:
-                    if rob is not None:
-                        results[rob.name] = rob
-                        figures += [f.path.with_suffix(f".{fmt}") for f in rob.figures
-                                    for fmt in formats]
-                # issue 14's compensated loops (Test case I only, full runs only)
-                from receptance.plots.compensation import compensation_report
-
-                try:
-                    comp = compensation_report(case, out / folder, formats)
-                except Exception as exc:  # noqa: BLE001 - reported; the other studies run
-                    msg = _failure(case.name, "compensation", exc)
-                    case_errors.append(msg)
-                    errors.append(msg)
-                else:
-                    if comp is not None:
-                        results[comp.name] = comp
-                        figures += [f.path.with_suffix(f".{fmt}") for f in comp.figures
+                for name, study in (("delay_disturbance", robustness_study),
+                                    ("compensation", compensation_report)):
+                    try:
+                        extra = study(case, out / folder, formats)
+                    except Exception as exc:  # noqa: BLE001 - reported; the others run
+                        msg = _failure(case.name, name, exc)
+                        case_errors.append(msg)
+                        errors.append(msg)
+                        continue
+                    if extra is not None:
+                        results[extra.name] = extra
+                        figures += [f.path.with_suffix(f".{fmt}") for f in extra.figures
                                     for fmt in formats]
             if is_builtin(case) and "limit_cycle" in results:
                 rows = jsonable(compare_printed(case, results))
