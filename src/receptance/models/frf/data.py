@@ -428,6 +428,41 @@ def _check_layout(name: str, dofs: Sequence[int], n: int, inputs: Sequence[str])
         )
 
 
+def read_commented_csv(path: str | Path | Any, what: str) -> tuple[str, dict[str, str], list[str]]:
+    """A CSV file with ``# key: value`` comment lines (the FRF and time-record formats of
+    docs/frf.md): its name, the comments' keys (lower case) and values, the other non-empty
+    lines. ``path``: a file path or an open text stream.
+
+    Raises
+    ------
+    DataError
+        The file cannot be read (``what`` names it in the message) or is not text.
+    """
+    if isinstance(path, (str, Path)):
+        name = str(path)
+        try:
+            raw = Path(path).read_bytes()
+        except OSError as exc:
+            raise DataError(f"cannot read {what} {name}: {exc}") from None
+        text = decode_text(raw, name)
+    else:
+        name = getattr(path, "name", "<stream>")
+        text = path.read()
+    meta: dict[str, str] = {}
+    body: list[str] = []
+    for line in text.splitlines():
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            kv = re.match(r"#\s*([A-Za-z_]+)\s*[:=]\s*(.*?)\s*$", s)
+            if kv:
+                meta[kv.group(1).lower()] = kv.group(2)
+            continue
+        body.append(line)
+    return name, meta, body
+
+
 def decode_text(raw: bytes, name: str) -> str:
     """A text file's bytes as UTF-8 (a byte-order mark allowed); binary bytes raise.
 
@@ -533,28 +568,7 @@ def read_frf_csv(
         Missing or duplicate channels, a missing pair column, unreadable or NaN
         values, non-increasing or non-positive frequencies, unknown units.
     """
-    if isinstance(path, (str, Path)):
-        name = str(path)
-        try:
-            raw = Path(path).read_bytes()
-        except OSError as exc:
-            raise DataError(f"cannot read FRF file {name}: {exc}") from None
-        text = decode_text(raw, name)
-    else:
-        name = getattr(path, "name", "<stream>")
-        text = path.read()
-    meta: dict[str, str] = {}
-    body: list[str] = []
-    for line in text.splitlines():
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            kv = re.match(r"#\s*([A-Za-z_]+)\s*[:=]\s*(.*?)\s*$", s)
-            if kv:
-                meta[kv.group(1).lower()] = kv.group(2)
-            continue
-        body.append(line)
+    name, meta, body = read_commented_csv(path, "FRF file")
     if not body:
         raise DataError(f"{name}: no header row and no data; see docs/frf.md for the format")
     rows = list(csv.reader(body, skipinitialspace=True))

@@ -36,7 +36,7 @@ import numpy as np
 from scipy import signal
 
 from receptance.errors import DataError
-from receptance.models.frf.data import FRFData, decode_text, read_uff_sets
+from receptance.models.frf.data import FRFData, read_commented_csv, read_uff_sets
 
 __all__ = ["ESTIMATORS", "FRFEstimate", "TimeRecords", "estimate_frf", "read_time_csv",
            "read_time_uff"]
@@ -318,28 +318,7 @@ def read_time_csv(
     -------
     TimeRecords
     """
-    if isinstance(path, (str, Path)):
-        name = str(path)
-        try:
-            raw = Path(path).read_bytes()
-        except OSError as exc:
-            raise DataError(f"cannot read time records {name}: {exc}") from None
-        text = decode_text(raw, name)
-    else:
-        name = getattr(path, "name", "<stream>")
-        text = path.read()
-    meta: dict[str, str] = {}
-    body = []
-    for line in text.splitlines():
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            kv = re.match(r"#\s*([A-Za-z_]+)\s*[:=]\s*(.*?)\s*$", s)
-            if kv:
-                meta[kv.group(1).lower()] = kv.group(2)
-            continue
-        body.append(line)
+    name, meta, body = read_commented_csv(path, "time records")
     rows = list(csv.reader(body, skipinitialspace=True))
     if len(rows) < 17:
         raise DataError(f"{name}: a header and at least 16 samples are needed")
