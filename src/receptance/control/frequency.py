@@ -697,15 +697,6 @@ def margins(
     return Margins(gm, pm, dm, sm, wpc, wgc, closed_loop_stable)
 
 
-def _scalar_residual(system: SecondOrderSystem, F: np.ndarray, G: np.ndarray, tau: float,
-                     s: complex) -> float:
-    """``|T(s)|`` of a single-DOF delay equation over the size of its terms."""
-    e = np.exp(-s * tau)
-    terms = np.array([system.M[0, 0] * s * s, system.C[0, 0] * s, system.K[0, 0],
-                      -(system.B[0] @ F[:, 0]) * s * e, -(system.B[0] @ G[:, 0]) * e])
-    return float(abs(terms.sum()) / max(np.abs(terms).sum(), 1e-300))
-
-
 def closed_loop_stable(
     system: SecondOrderSystem,
     F: Any,
@@ -740,13 +731,6 @@ def closed_loop_stable(
         if tau == 0:
             return bool(np.all(closed_loop_poles(system, F, G).real < 0))
         roots = delayed_loop_roots(system, F, G, tau, count=1)
-        if system.n == 1:
-            # delayed_loop_roots judges a root by det T's relative residual, which is 1 for
-            # any 1 x 1 T (NaN where T is exactly 0), so it misses or misorders the roots of
-            # a single-DOF plant: take its Newton-converged roots and check them here
-            roots = sorted((r for r in delayed_loop_roots(system, F, G, tau, count=12, tol=1.1)
-                            if _scalar_residual(system, F, G, tau, r.s) < 1e-8),
-                           key=lambda r: -r.s.real)
         if not roots:
             raise DesignError(f"no root of the delay equation found for the delay {tau:g} s; "
                               "the stability of the delayed loop is not decided")

@@ -136,3 +136,18 @@ def test_a_count_that_is_not_a_positive_whole_number_is_refused(count):
     system = SecondOrderSystem([[1.0]], [[0.1]], [[4.0]], [[1.0]])
     with pytest.raises(DesignError, match="count must be a whole number"):
         delayed_loop_roots(system, [[-1.0]], [[-1.0]], 0.3, count=count)
+
+
+@pytest.mark.parametrize("a, w, tau", [(1.0, 0.5, 0.3), (1.0, 0.5, 3.0), (0.5, 0.2, 1.0),
+                                       (2.0, -6.0, 0.6), (2.0, -6.0, 1.5), (2.0, -6.0, 3.0),
+                                       (0.5, -1.0, 0.5), (0.5, -1.0, 2.0), (1.0, 1.5, 0.1)])
+def test_closed_loop_stable_of_a_single_dof_loop_follows_the_lambert_roots(a, w, tau):
+    """``closed_loop_stable`` decides a single-DOF delayed loop from delayed_loop_roots alone
+    (its former special case for n = 1 is gone): stable iff the rightmost Lambert-W root of
+    ``(s + a)^2 = w e^{-s tau}`` lies in the left half-plane."""
+    from receptance.control.frequency import closed_loop_stable
+
+    system = SecondOrderSystem([[1.0]], [[2 * a]], [[a * a]], [[1.0]])
+    rightmost = _lambert_roots(a, w, tau).real.max()
+    assert abs(rightmost) > 1e-3  # not on the boundary
+    assert closed_loop_stable(system, [[0.0]], [[w]], delay=tau) == (rightmost < 0)
