@@ -68,6 +68,8 @@ __all__ = [
     "plot_response_and_control",
     "plot_time_comparison",
     "alias_file",
+    "envelope",
+    "envelope_lines",
     "file_saver",
     "save_figure",
 ]
@@ -637,19 +639,99 @@ def save_figure(
     """
     out = []
     base = Path(path)
-    base.parent.mkdir(parents=True, exist_ok=True)
     for fmt in formats:
         if fmt not in ("png", "svg", "pdf"):
             raise ValueError(f"figure format must be png, svg or pdf, got {fmt!r}")
-        p = base.with_suffix(f".{fmt}")
-        if fmt == "png":
-            _write_png(fig, p, dpi)
-        else:
-            fig.savefig(p, format=fmt, dpi=dpi)
-        for alias in aliases:
-            alias_file(p, p.with_name(f"{alias}.{fmt}"))
-        out.append(p)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    restore = envelope_lines(fig, int(np.ceil(fig.get_figwidth() * dpi)))
+    try:
+        for fmt in formats:
+            p = base.with_suffix(f".{fmt}")
+            if fmt == "png":
+                _write_png(fig, p, dpi)
+            else:
+                fig.savefig(p, format=fmt, dpi=dpi)
+            for alias in aliases:
+                alias_file(p, p.with_name(f"{alias}.{fmt}"))
+            out.append(p)
+    finally:
+        restore()
     return out
+
+
+def envelope(x: np.ndarray, y: np.ndarray, lo: float, hi: float,
+             columns: int) -> np.ndarray:
+    """The indices of a line's points that draw it as its full data would at ``columns``
+    pixel columns over ``[lo, hi]``: in each column the first, last, lowest and highest
+    point (and every NaN, so gaps stay), in order; no peak disappears.
+
+    Parameters
+    ----------
+    x : ndarray
+        Non-decreasing abscissae.
+    y : ndarray
+        Ordinates (same length).
+    lo, hi : float
+        The visible range of ``x`` (points outside fall in the edge columns).
+    columns : int
+        Pixel columns across ``[lo, hi]``.
+
+    Returns
+    -------
+    ndarray of int
+        At most ``4 * columns`` indices (plus the NaNs).
+    """
+    n = len(x)
+    col = np.clip(((x - lo) * (columns / (hi - lo))).astype(np.int64), 0, columns - 1)
+    starts = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+    lengths = ends - starts + 1
+    with np.errstate(invalid="ignore"):
+        low = np.repeat(np.fmin.reduceat(y, starts), lengths)
+        high = np.repeat(np.fmax.reduceat(y, starts), lengths)
+    keep = (y == low) | (y == high) | np.isnan(y)
+    keep[starts] = True
+    keep[ends] = True
+    return np.flatnonzero(keep)
+
+
+def envelope_lines(fig: Figure, columns: int) -> Callable[[], None]:
+    """Thin every long line of ``fig`` to its :func:`envelope` (lines of more than four
+    points per pixel column, without markers, on a linear, non-decreasing abscissa); the
+    function that puts the full data back.
+
+    A time series of 40,000 samples drawn 1,050 pixels wide keeps at most 4,200 points and
+    draws the same pixels but for the antialiasing of a few edges.
+    """
+    saved: list[tuple[Any, Any, Any]] = []
+    for ax in fig.axes:
+        if ax.get_xscale() != "linear":
+            continue
+        lo, hi = ax.get_xlim()
+        if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+            continue
+        for line in ax.get_lines():
+            plain = line.get_marker() in (None, "", "None", " ")
+            if not plain or line.get_drawstyle() != "default":
+                continue
+            x, y = line.get_xdata(orig=True), line.get_ydata(orig=True)
+            try:
+                xa = np.asarray(x, dtype=float)
+                ya = np.asarray(y, dtype=float)
+            except (TypeError, ValueError):
+                continue
+            if (xa.ndim != 1 or xa.shape != ya.shape or len(xa) <= 4 * columns
+                    or not np.all(np.isfinite(xa)) or np.any(np.diff(xa) < 0)):
+                continue
+            keep = envelope(xa, ya, lo, hi, columns)
+            saved.append((line, x, y))
+            line.set_data(xa[keep], ya[keep])
+
+    def restore() -> None:
+        for line, x, y in saved:
+            line.set_data(x, y)
+
+    return restore
 
 
 def file_saver(out_dir: str | Path, formats: Sequence[str],
