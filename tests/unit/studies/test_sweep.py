@@ -118,6 +118,29 @@ def test_bad_values_fail_before_running(case3_linear, tmp_path):
                   dask_local=1, out=tmp_path / "x.csv", progress=False)
 
 
+def test_an_unreachable_scheduler_is_an_error_at_once():
+    """A TCP address that refuses or does not resolve is refused by a socket check before
+    Dask's client, which retries it for its 30 s connect timeout; one that listens passes
+    the check (Dask then talks to it)."""
+    import socket
+
+    from receptance.errors import ReceptanceError
+    from receptance.studies.sweep.run import _check_reachable
+
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen()
+        port = srv.getsockname()[1]
+        _check_reachable(f"tcp://127.0.0.1:{port}")
+        _check_reachable(f"127.0.0.1:{port}")  # no scheme: TCP
+    for bad in (f"tcp://127.0.0.1:{port}", "tcp://256.256.256.256:8786"):
+        with pytest.raises(ReceptanceError, match="cannot reach the Dask scheduler"):
+            _check_reachable(bad)
+    with pytest.raises(ReceptanceError, match="tcp://HOST:PORT"):
+        _check_reachable("tcp://host:notaport")
+    _check_reachable("inproc://x")  # another transport: left to Dask
+
+
 # ------------------------------------------------------------------ streaming, resume
 GRID = ["simulation.model_error.alpha_tau=-0.4:0.4:9", "simulation.model_error.alpha_K=-0.2,0.2"]
 

@@ -640,6 +640,30 @@ def _import_dask() -> Any:
     return distributed
 
 
+def _check_reachable(scheduler: str) -> None:
+    """A TCP scheduler address that cannot be resolved or refuses the connection is an
+    error at once (Dask's client would retry it for its whole 30 s timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    url = scheduler if "://" in scheduler else f"tcp://{scheduler}"
+    try:
+        parts = urlsplit(url)
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:  # a port that is not a number, or out of range
+        raise ReceptanceError(f"cannot reach the Dask scheduler {scheduler}: {exc}; give "
+                              "tcp://HOST:PORT") from None
+    if parts.scheme != "tcp" or not host or port is None:
+        return  # another transport, or Dask's default port: Dask judges it
+    try:
+        with socket.create_connection((host, port), timeout=5):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ReceptanceError(f"cannot reach the Dask scheduler {scheduler}: {why}; is it "
+                              "running there? (dask scheduler prints its address)") from None
+
+
 def _dask(
     text: str,
     source: str,
@@ -657,6 +681,7 @@ def _dask(
         )
         client = distributed.Client(cluster)
     else:
+        _check_reachable(str(scheduler))
         try:
             client = distributed.Client(scheduler, timeout=30)
         except (OSError, ValueError, TypeError) as exc:
