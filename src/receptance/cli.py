@@ -671,7 +671,11 @@ def run(
     ] = False,
     set_: SetOption = None,
 ) -> None:
-    """Run every study of the test cases (or your cases): figures, report.html, summary.json."""
+    """Run every study of the test cases (or your cases): figures, report.html, summary.json.
+
+    A figure drawn before from the same input is copied from the figure store in the user
+    cache (RECEPTANCE_FIGURE_CACHE=off turns it off; RECEPTANCE_REDRAW=1 draws every one).
+    """
     from receptance.pipeline import run_cases
     from receptance.studies.cases import builtin_names, load_case
 
