@@ -83,9 +83,17 @@ def defer_until_exit() -> None:
 
 
 def _start_deferred() -> None:
+    """At exit: a compiler for each folder this process queued jobs in, and for the kernel
+    cache's queue if it holds any (jobs queued by worker processes this one forked, which
+    exit without running exit handlers)."""
     global _deferred
+    from receptance.control.codegen import cache_dir
+
     with _lock:
         folders, _deferred = _deferred or set(), None
+    own = cache_dir() / PENDING
+    if any(own.glob("*.job")):
+        folders.add(own)
     for folder in sorted(folders):
         _start(folder)
 

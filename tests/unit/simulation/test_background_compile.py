@@ -97,3 +97,30 @@ def test_the_compiler_process_compiles_for_the_next_run(sys1, fresh_cache, monke
     assert again.info["kernel"] == "compiled" and "compiling" not in again.info
     for key in ("t", "x", "xdot", "u_hat", "u_bar"):
         np.testing.assert_array_equal(getattr(first, key), getattr(again, key))
+
+
+def test_a_cli_process_starts_the_compiler_when_it_ends(fresh_cache, monkeypatch):
+    """Deferred: queued jobs wait for the end of the command; then one compiler per folder,
+    the kernel cache's own queue included (jobs of forked workers, which skip exit
+    handlers)."""
+    started = []
+    monkeypatch.setattr(background, "_deferred", None)
+    monkeypatch.setattr(background, "_busy", lambda folder: False)
+    monkeypatch.setattr(background.atexit, "register", lambda fn: None)
+
+    class Spawned:
+        def __init__(self, argv, **kw):
+            started.append(argv[-1])
+
+    monkeypatch.setattr(background.subprocess, "Popen", Spawned)
+    background.defer_until_exit()
+    other = fresh_cache / "elsewhere" / background.PENDING
+    other.mkdir(parents=True)
+    background._start(other)
+    queue = fresh_cache / background.PENDING
+    queue.mkdir()
+    (queue / "receptance_loop_y.job").write_bytes(b"")  # a worker's job
+    assert started == []  # nothing while the command runs
+    background._start_deferred()
+    assert sorted(started) == sorted([str(other), str(queue)])
+    assert background._deferred is None
