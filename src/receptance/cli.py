@@ -673,9 +673,7 @@ def run(
 ) -> None:
     """Run every study of the test cases (or your cases): figures, report.html, summary.json.
 
-    A figure drawn before from the same input is copied from the figure store in the user
-    cache (RECEPTANCE_FIGURE_CACHE=off turns it off; RECEPTANCE_REDRAW=1 draws every one).
-    """
+    Figures drawn before from the same input are copied (RECEPTANCE_FIGURE_CACHE=off: not)."""
     from receptance.pipeline import run_cases
     from receptance.studies.cases import builtin_names, load_case
 
