@@ -376,11 +376,7 @@ def open_loop(
     -------
     FrequencyResponse
     """
-    F, G = _gains(system, F, G)
-    w = _omega(omega, Ts)
-    tau = _check_delay(delay)
-    if tau > 0 and Ts is not None:
-        _steps(tau, Ts)
+    F, G, w, tau = _loop_inputs(system, F, G, omega, delay, Ts)
 
     def at(om: np.ndarray) -> np.ndarray:
         Q, x = _loop_parts(system, F, G, np.asarray(om, dtype=float), Ts)
@@ -390,6 +386,18 @@ def open_loop(
 
     default = "delay-free" if tau == 0 else f"delay {tau:g} s, no predictor"
     return FrequencyResponse(w, at(w), "L", label or default, Ts, at=at)
+
+
+def _loop_inputs(system: SecondOrderSystem, F: Any, G: Any, omega: Any, delay: float,
+                 Ts: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The checked gains, frequencies and delay of a loop (a sampled delay a whole number
+    of samples)."""
+    F, G = _gains(system, F, G)
+    w = _omega(omega, Ts)
+    tau = _check_delay(delay)
+    if tau > 0 and Ts is not None:
+        _steps(tau, Ts)
+    return F, G, w, tau
 
 
 def _filter_values(filt: Any, x: np.ndarray) -> np.ndarray:
@@ -438,11 +446,7 @@ def predictor_open_loop(
     -------
     FrequencyResponse
     """
-    F, G = _gains(system, F, G)
-    w = _omega(omega, Ts)
-    tau = _check_delay(delay)
-    if tau > 0 and Ts is not None:
-        _steps(tau, Ts)
+    F, G, w, tau = _loop_inputs(system, F, G, omega, delay, Ts)
     m = system.m
 
     def at(om: np.ndarray) -> np.ndarray:
