@@ -19,7 +19,7 @@ The figure kinds ``bode_receptance``, ``bode_open_loop``, ``bode_nyquist``,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -202,6 +202,14 @@ def _margin_text(m: Margins) -> str:
     return ", ".join(parts) or "no crossover"
 
 
+def _each_loop(view: Any, input_index: int) -> Iterator[tuple[str, Any, str, str, Any, Any]]:
+    """``(name, loop view, colour, line style, loop at a time, margins)`` of each loop of a
+    :class:`~receptance.studies.frequency.CaseFrequency`, for the input ``input_index``."""
+    for name, lv in view.loops.items():
+        color, ls = _STYLES[name]
+        yield name, lv, color, ls, loop_at_a_time(lv.loop, input_index), lv.margins[input_index]
+
+
 @styled
 def plot_open_loops(view: Any, *, input_index: int = 0, title: str = "") -> Figure:
     """Bode diagram of the loop at the plant input: delay-free, delayed, with the predictor.
@@ -221,10 +229,7 @@ def plot_open_loops(view: Any, *, input_index: int = 0, title: str = "") -> Figu
     matplotlib.figure.Figure
     """
     fig, ax_m, ax_p = _axes_pair()
-    for name, lv in view.loops.items():
-        color, ls = _STYLES[name]
-        L = loop_at_a_time(lv.loop, input_index)
-        m = lv.margins[input_index]
+    for name, _, color, ls, L, m in _each_loop(view, input_index):
         label = f"{_WORDS[name]}: {_margin_text(m)}"
         ax_m.loglog(L.omega, np.abs(L.values[:, 0, 0]), color=color, ls=ls, label=label)
         ax_p.semilogx(*_gapped(L.omega, L.phase()[:, 0, 0]), color=color, ls=ls)
@@ -356,10 +361,8 @@ def plot_nyquist_loops(view: Any, *, input_index: int = 0, title: str = "") -> F
     fig = Figure(figsize=(WIDTH, 6.4), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     reach = 2.0
-    for name, lv in view.loops.items():
-        color, ls = _STYLES[name]
-        L = loop_at_a_time(lv.loop, input_index).values[:, 0, 0]
-        m = lv.margins[input_index]
+    for name, lv, color, ls, loop, m in _each_loop(view, input_index):
+        L = loop.values[:, 0, 0]
         tag = "" if lv.stable is not False else ", closed loop unstable"
         ax.plot(L.real, L.imag, color=color, ls=ls,
                 label=f"{_WORDS[name]}: min |1 + L| = {m.stability_margin:.3g}{tag}")
