@@ -23,6 +23,12 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: one compiler per parent process (see _busy)
+    fcntl = None  # type: ignore[assignment]
 
 __all__ = ["defer_until_exit", "enabled", "main", "run_jobs", "schedule"]
 
@@ -44,8 +50,8 @@ def enabled() -> bool:
 
 def schedule(module: Path, args: tuple) -> bool:
     """Queue the compile of a generated loop module for the argument types of ``args`` (the
-    driver's arguments of a zero-step call) and start a compiler process if this process has
-    none running.
+    driver's arguments of a zero-step call) and start a compiler process unless one is
+    running for the queue (or, under :func:`defer_until_exit`, when this process ends).
 
     Returns
     -------
@@ -55,18 +61,18 @@ def schedule(module: Path, args: tuple) -> bool:
     """
     folder = Path(module).parent / PENDING
     job = folder / f"{Path(module).stem}.job"
-    try:
-        blob = pickle.dumps((str(module), args), pickle.HIGHEST_PROTOCOL)
-    except (pickle.PicklingError, AttributeError, TypeError):
-        return False
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        if not job.exists():
+    if not job.exists():  # queued already: not pickled again
+        try:
+            blob = pickle.dumps((str(module), args), pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            return False
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
             tmp = folder / f".{job.name}.{os.getpid()}.tmp"
             tmp.write_bytes(blob)
             os.replace(tmp, job)
-    except OSError:
-        return False
+        except OSError:
+            return False
     _start(folder)
     return True
 
@@ -118,17 +124,22 @@ def _start(folder: Path) -> None:
             _process = None
 
 
+def _try_lock(fh: Any) -> bool:
+    """Take ``fh``'s exclusive lock without waiting; whether it was free."""
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
 def _busy(folder: Path) -> bool:
     """Whether a compiler process holds ``folder``'s lock (without ``fcntl``: whether the
     one this process started runs)."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX
+    if fcntl is None:
         return _process is not None and _process.poll() is None
     with open(folder / ".lock", "a") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        if not _try_lock(fh):
             return True
         fcntl.flock(fh, fcntl.LOCK_UN)
         return False
@@ -138,18 +149,11 @@ def run_jobs(folder: Path) -> list[str]:
     """Compile every job queued in ``folder`` (those queued meanwhile too), holding the
     folder's lock; the modules compiled. A job that fails leaves ``<module>.error`` with
     the reason in ``folder``."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: one compiler per parent process
-        fcntl = None  # type: ignore[assignment]
     done: list[str] = []
     with open(folder / ".lock", "a") as fh:
         while True:
-            if fcntl is not None:
-                try:
-                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except OSError:  # another compiler has the folder
-                    return done
+            if fcntl is not None and not _try_lock(fh):  # another compiler has the folder
+                return done
             _take_jobs(folder, done)
             if fcntl is not None:
                 fcntl.flock(fh, fcntl.LOCK_UN)
