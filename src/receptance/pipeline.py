@@ -321,9 +321,7 @@ def draw_study(case: Case, result: StudyResult, out_dir: Path,
             key_file.unlink(missing_ok=True)
             out_dir.mkdir(parents=True, exist_ok=True)
             if not _redraw() and store.fetch(digest, paths):  # drawn before, elsewhere
-                for p in paths:
-                    for alias in aliases:
-                        ps.alias_file(p, p.with_name(f"{alias}{p.suffix}"))
+                ps.alias_files(paths, aliases)
             else:
                 fig = kind.draw(inputs)
                 if fig is None:

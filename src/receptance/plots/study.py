@@ -68,6 +68,7 @@ __all__ = [
     "plot_response_and_control",
     "plot_time_comparison",
     "alias_file",
+    "alias_files",
     "envelope",
     "envelope_lines",
     "file_saver",
@@ -651,12 +652,19 @@ def save_figure(
                 _write_png(fig, p, dpi)
             else:
                 fig.savefig(p, format=fmt, dpi=dpi)
-            for alias in aliases:
-                alias_file(p, p.with_name(f"{alias}.{fmt}"))
             out.append(p)
     finally:
         restore()
+    alias_files(out, aliases)
     return out
+
+
+def alias_files(paths: Sequence[Path], aliases: Sequence[str]) -> None:
+    """Each of ``paths`` also reachable as each alias (same folder and suffix, no stem):
+    :func:`alias_file`."""
+    for p in paths:
+        for alias in aliases:
+            alias_file(p, p.with_name(f"{alias}{p.suffix}"))
 
 
 def envelope(x: np.ndarray, y: np.ndarray, lo: float, hi: float,
