@@ -96,6 +96,19 @@ CASE4 = dict(
 )
 
 
+def run_cli(capsys, *args):
+    """``receptance ARGS`` in this process: ``(exit code, stdout, stderr)``."""
+    from receptance.cli import main
+
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code or 0
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
 @pytest.fixture
 def sys1() -> SecondOrderSystem:
     return SecondOrderSystem(B=[[1.0], [0.0]], **CASE1)

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from receptance.cli import main
 from receptance.models.frf.identify import synthetic_frf, write_frf_csv
 from receptance.studies.cases import builtin_text, load_case
+from tests.conftest import run_cli
 
 
 def _reject(token):
@@ -19,16 +19,6 @@ def _reject(token):
 def strict(text):
     """``json.loads`` that refuses ``NaN``, ``Infinity`` and ``-Infinity``."""
     return json.loads(text, parse_constant=_reject)
-
-
-def run_cli(capsys, *args):
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def json_of(capsys, *args):

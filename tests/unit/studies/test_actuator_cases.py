@@ -6,24 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from receptance.cli import main
 from receptance.simulation.simulate import simulate
 from receptance.studies.actuators import actuated_plant
 from receptance.studies.build import build_controller, build_plant, simulate_case
 from receptance.studies.cases import load_case
+from tests.conftest import run_cli
 
 T_FINAL = "simulation.t_final=20"
 SAT = "\n[plant.saturation]\nupper = [0.5]\nlower = [-0.4]\n"
-
-
-def run_cli(capsys, *args):
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def _case_file(tmp_path, capsys, extra=""):

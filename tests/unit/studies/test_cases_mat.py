@@ -7,9 +7,9 @@ import pytest
 import scipy.io
 
 from receptance import CaseFileError
-from receptance.cli import main
 from receptance.studies.cases import builtin_text, load_case
 from receptance.studies.design import design_gains
+from tests.conftest import run_cli
 
 KEYS = ("M", "C", "K", "B")
 
@@ -140,33 +140,23 @@ def test_not_a_mat_file(tmp_path):
         load_case(_case(tmp_path, "case4", 'matrices = "model.mat"'))
 
 
-def _cli(capsys, *args):
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
 def test_cli_design_and_simulate_from_mat(tmp_path, capsys):
     _save(tmp_path, "case4")
     path = _case(tmp_path, "case4", 'M = "model.mat:Mass"\nC = "model.mat:Damping"\n'
                  'K = "model.mat:Stiffness"\nB = "model.mat:Input"')
-    code, out, err = _cli(capsys, "design", path, "--json")
+    code, out, err = run_cli(capsys, "design", path, "--json")
     assert code == 0, err
-    code0, out0, _ = _cli(capsys, "design", "case4", "--json")
+    code0, out0, _ = run_cli(capsys, "design", "case4", "--json")
     assert code0 == 0
     got, want = json.loads(out), json.loads(out0)
     assert np.allclose(got["F"], want["F"], rtol=1e-12, atol=0)
     assert np.allclose(got["G"], want["G"], rtol=1e-12, atol=0)
-    code, out, err = _cli(capsys, "simulate", path, "--set", "simulation.t_final=2.0",
+    code, out, err = run_cli(capsys, "simulate", path, "--set", "simulation.t_final=2.0",
                           "--json")
     assert code == 0, err
     # a missing variable: one line, exit 2, no traceback
     bad = _case(tmp_path, "case4", 'matrices = "model.mat"')
-    code, out, err = _cli(capsys, "design", bad)
+    code, out, err = run_cli(capsys, "design", bad)
     assert code == 2
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert "no variable 'M'" in err
