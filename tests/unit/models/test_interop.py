@@ -22,6 +22,18 @@ def rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(1e-300, float(np.max(np.abs(b)))))
 
 
+def assert_same_partial_gains(sys: SecondOrderSystem, back: SecondOrderSystem):
+    """Moving ``sys``'s first pole designs the same gains on ``back`` (1e-12); the design
+    on ``back`` and the target."""
+    lam = sys.poles[0]
+    target = 1.3 * lam - 0.2 * abs(lam)
+    d_true = partial_assignment(sys, [lam], [target])
+    d_back = partial_assignment(back, [lam], [target])
+    assert rel(d_back.F, d_true.F) <= 1e-12
+    assert rel(d_back.G, d_true.G) <= 1e-12
+    return d_back, target
+
+
 @pytest.mark.parametrize("name", CASES)
 def test_round_trip_recovers_case_matrices(name):
     sys = toml_system(name)
@@ -29,12 +41,7 @@ def test_round_trip_recovers_case_matrices(name):
     for got, want in ((back.M, sys.M), (back.C, sys.C), (back.K, sys.K), (back.B, sys.B)):
         assert rel(got, want) <= 1e-12
     assert rel(back.receptance(S_POINTS), sys.receptance(S_POINTS)) <= 1e-12
-    lam = sys.poles[0]
-    target = 1.3 * lam - 0.2 * abs(lam)
-    d_true = partial_assignment(sys, [lam], [target])
-    d_back = partial_assignment(back, [lam], [target])
-    assert rel(d_back.F, d_true.F) <= 1e-12
-    assert rel(d_back.G, d_true.G) <= 1e-12
+    assert_same_partial_gains(sys, back)
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -47,12 +54,7 @@ def test_identity_mass_keeps_input_map_poles_and_gains(name):
     assert rel(back.receptance(S_POINTS), sys.receptance(S_POINTS) @ sys.M) <= 1e-11
     assert rel(np.sort_complex(back.poles), np.sort_complex(sys.poles)) <= 1e-10
     # the designed gains do not depend on M
-    lam = sys.poles[0]
-    target = 1.3 * lam - 0.2 * abs(lam)
-    d_true = partial_assignment(sys, [lam], [target])
-    d_back = partial_assignment(back, [lam], [target])
-    assert rel(d_back.F, d_true.F) <= 1e-12
-    assert rel(d_back.G, d_true.G) <= 1e-12
+    d_back, target = assert_same_partial_gains(sys, back)
     cl = back.closed_loop(d_back.F, d_back.G)
     assert np.min(np.abs(cl.poles - target)) <= 1e-8 * abs(target)
 
