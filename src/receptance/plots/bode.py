@@ -406,9 +406,10 @@ def plot_case_frequency(view: Any, kind: str = "open_loop", **kwargs: Any) -> Fi
     view : CaseFrequency
         From :func:`receptance.studies.frequency.case_frequency`.
     kind : str
-        ``"receptance"``, ``"open_loop"``, ``"sensitivity"`` or ``"filter"``.
+        A key of :data:`FREQUENCY_FIGURES`: ``"receptance"``, ``"open_loop"``,
+        ``"nyquist"``, ``"sensitivity"`` or ``"filter"``.
     **kwargs
-        Passed to the drawer (``title``; ``input_index`` for ``"open_loop"``).
+        Passed to the drawer (``title``; ``input_index`` for the loop figures).
 
     Returns
     -------
